@@ -1,0 +1,63 @@
+//! Cell classification: fluid, empty (air) and solid.
+use crate::dims::{Cell, GridDims};
+
+/// What a cell holds. Solid cells carry `T = I` (thesis §5) and static velocity 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CellClass {
+    /// Holds at least one particle; its pressure is an unknown.
+    Fluid,
+    /// Air: Dirichlet `p = 0` (eq. 3.16).
+    Empty,
+    /// Wall or obstacle: Neumann (eqs. 3.17, 4.10–4.11).
+    Solid,
+}
+
+/// One class per cell; cells outside the grid are [`CellClass::Solid`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellClasses {
+    pub dims: GridDims,
+    pub classes: Vec<CellClass>,
+}
+
+impl CellClasses {
+    /// All cells of one class.
+    pub fn filled(dims: GridDims, class: CellClass) -> Self {
+        CellClasses { dims, classes: vec![class; dims.num_cells()] }
+    }
+    /// All fluid, with the outermost layer of cells solid (a closed box).
+    pub fn closed_box(dims: GridDims, interior: CellClass) -> Self {
+        let mut c = Self::filled(dims, interior);
+        for cell in dims.cells() {
+            let n = dims.n();
+            let on_wall = (0..3).any(|a| cell[a] == 0 || cell[a] as usize == n[a] - 1);
+            if on_wall {
+                c.set(cell, CellClass::Solid);
+            }
+        }
+        c
+    }
+    /// The class of a cell; solid outside the grid.
+    #[inline]
+    pub fn get(&self, c: Cell) -> CellClass {
+        match self.dims.try_index(c) {
+            Some(i) => self.classes[i],
+            None => CellClass::Solid,
+        }
+    }
+    #[inline]
+    pub fn is_fluid(&self, c: Cell) -> bool {
+        self.get(c) == CellClass::Fluid
+    }
+    #[inline]
+    pub fn is_solid(&self, c: Cell) -> bool {
+        self.get(c) == CellClass::Solid
+    }
+    /// Set the class of an in-grid cell.
+    pub fn set(&mut self, c: Cell, class: CellClass) {
+        let i = self.dims.index(c);
+        self.classes[i] = class;
+    }
+    pub fn count(&self, class: CellClass) -> usize {
+        self.classes.iter().filter(|&&c| c == class).count()
+    }
+}

@@ -1,0 +1,192 @@
+//! Staggered velocity storage: MAC faces and the edge-extended MAC grid (chapter 4).
+//!
+//! Face `(a, [i, j, k])` is the face normal to axis `a` on the *lower* side of cell
+//! `(i, j, k)`, i.e. between cells `c − e_a` and `c`; along `a` the index runs `0..=n_a`.
+//! It stores the velocity component along `a` (m/s, positive along `+e_a`).
+//!
+//! Edge `(e, [i, j, k])` is the edge parallel to axis `e` at the lower-lower corner of cell
+//! `(i, j, k)` in the plane of the other two axes `(a, b) = e.others()`, i.e. shared by cells
+//! `c`, `c − e_a`, `c − e_b`, `c − e_a − e_b`; along `a` and `b` the index runs `0..=n`.
+//! It stores the two components `(u_a, u_b)` (eq. 4.13, 4.15).
+use crate::dims::{Axis, Cell, GridDims};
+
+/// Shape of a staggered array: `n` plus one along each axis in `plus_one`.
+fn staggered_shape(dims: &GridDims, plus_one: [bool; 3]) -> [usize; 3] {
+    let n = dims.n();
+    [0, 1, 2].map(|a| n[a] + plus_one[a] as usize)
+}
+
+#[inline]
+fn staggered_index(shape: [usize; 3], c: Cell) -> Option<usize> {
+    if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < shape[a]) {
+        Some(c[0] as usize + shape[0] * (c[1] as usize + shape[1] * c[2] as usize))
+    } else {
+        None
+    }
+}
+
+/// Normal velocity at every MAC face, one array per axis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaceField {
+    pub dims: GridDims,
+    /// `face_u[a]` holds the `a` component at faces normal to `a`.
+    pub face_u: [Vec<f64>; 3],
+}
+
+impl FaceField {
+    pub fn zeros(dims: GridDims) -> Self {
+        let face_u = Axis::ALL.map(|a| vec![0.0; Self::shape_of(&dims, a).iter().product()]);
+        FaceField { dims, face_u }
+    }
+    pub fn shape_of(dims: &GridDims, a: Axis) -> [usize; 3] {
+        let mut p = [false; 3];
+        p[a.index()] = true;
+        staggered_shape(dims, p)
+    }
+    /// Linear index of face `(a, c)` in `face_u[a]`, `None` outside.
+    #[inline]
+    pub fn index(&self, a: Axis, c: Cell) -> Option<usize> {
+        staggered_index(Self::shape_of(&self.dims, a), c)
+    }
+    /// Face coordinates of a linear index of `face_u[a]`.
+    pub fn cell_of(&self, a: Axis, idx: usize) -> Cell {
+        let s = Self::shape_of(&self.dims, a);
+        [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64]
+    }
+    #[inline]
+    pub fn get(&self, a: Axis, c: Cell) -> f64 {
+        self.index(a, c).map_or(0.0, |i| self.face_u[a.index()][i])
+    }
+    pub fn set(&mut self, a: Axis, c: Cell, v: f64) {
+        let i = self.index(a, c).expect("face outside the grid");
+        self.face_u[a.index()][i] = v;
+    }
+    pub fn len(&self) -> usize {
+        self.face_u.iter().map(Vec::len).sum()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The two in-plane velocity components at every cell edge, per edge direction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EdgeField {
+    pub dims: GridDims,
+    /// `edge_u[e][s]` holds component `e.others().s` at edges parallel to `e`.
+    pub edge_u: [[Vec<f64>; 2]; 3],
+}
+
+impl EdgeField {
+    pub fn zeros(dims: GridDims) -> Self {
+        let edge_u = Axis::ALL.map(|e| {
+            let n: usize = Self::shape_of(&dims, e).iter().product();
+            [vec![0.0; n], vec![0.0; n]]
+        });
+        EdgeField { dims, edge_u }
+    }
+    pub fn shape_of(dims: &GridDims, e: Axis) -> [usize; 3] {
+        let mut p = [true; 3];
+        p[e.index()] = false;
+        staggered_shape(dims, p)
+    }
+    #[inline]
+    pub fn index(&self, e: Axis, c: Cell) -> Option<usize> {
+        staggered_index(Self::shape_of(&self.dims, e), c)
+    }
+    pub fn cell_of(&self, e: Axis, idx: usize) -> Cell {
+        let s = Self::shape_of(&self.dims, e);
+        [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64]
+    }
+    /// Slot (0 or 1) of component `comp` at an edge parallel to `e`; `None` if `comp == e`.
+    #[inline]
+    pub fn slot(e: Axis, comp: Axis) -> Option<usize> {
+        let (a, b) = e.others();
+        if comp == a {
+            Some(0)
+        } else if comp == b {
+            Some(1)
+        } else {
+            None
+        }
+    }
+    #[inline]
+    pub fn get(&self, e: Axis, comp: Axis, c: Cell) -> f64 {
+        match (self.index(e, c), Self::slot(e, comp)) {
+            (Some(i), Some(s)) => self.edge_u[e.index()][s][i],
+            _ => 0.0,
+        }
+    }
+    pub fn set(&mut self, e: Axis, comp: Axis, c: Cell, v: f64) {
+        let i = self.index(e, c).expect("edge outside the grid");
+        let s = Self::slot(e, comp).expect("edge does not store that component");
+        self.edge_u[e.index()][s][i] = v;
+    }
+}
+
+/// The velocity a projection acts on: MAC faces, plus the edges for the face + edge method.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StaggeredVelocity {
+    pub faces: FaceField,
+    /// Present only for methods that store edge velocities (chapter 4).
+    pub edges: Option<EdgeField>,
+}
+
+impl StaggeredVelocity {
+    /// Zero velocity; with edges when `with_edges`.
+    pub fn zeros(dims: GridDims, with_edges: bool) -> Self {
+        StaggeredVelocity { faces: FaceField::zeros(dims), edges: with_edges.then(|| EdgeField::zeros(dims)) }
+    }
+    /// Fill every stored value from `f(position, axis)`, where `position` is the point's
+    /// location in metres (cell `(i, j, k)` centred at `((i+½)h, (j+½)h, (k+½)h)`).
+    pub fn from_fn(dims: GridDims, with_edges: bool, f: impl Fn([f64; 3], Axis) -> f64) -> Self {
+        let mut v = Self::zeros(dims, with_edges);
+        let h = dims.h;
+        for a in Axis::ALL {
+            for idx in 0..v.faces.face_u[a.index()].len() {
+                let c = v.faces.cell_of(a, idx);
+                let mut x = [0, 1, 2].map(|d| (c[d] as f64 + 0.5) * h);
+                x[a.index()] -= 0.5 * h;
+                v.faces.face_u[a.index()][idx] = f(x, a);
+            }
+        }
+        if let Some(e) = v.edges.as_mut() {
+            for along in Axis::ALL {
+                let (a, b) = along.others();
+                for idx in 0..e.edge_u[along.index()][0].len() {
+                    let c = e.cell_of(along, idx);
+                    let mut x = [0, 1, 2].map(|d| (c[d] as f64 + 0.5) * h);
+                    x[a.index()] -= 0.5 * h;
+                    x[b.index()] -= 0.5 * h;
+                    e.edge_u[along.index()][0][idx] = f(x, a);
+                    e.edge_u[along.index()][1][idx] = f(x, b);
+                }
+            }
+        }
+        v
+    }
+    /// Largest absolute difference between two velocities of the same layout.
+    pub fn max_abs_diff(&self, other: &Self) -> f64 {
+        let mut m: f64 = 0.0;
+        for a in 0..3 {
+            for (x, y) in self.faces.face_u[a].iter().zip(&other.faces.face_u[a]) {
+                m = m.max((x - y).abs());
+            }
+        }
+        if let (Some(e), Some(f)) = (&self.edges, &other.edges) {
+            for a in 0..3 {
+                for s in 0..2 {
+                    for (x, y) in e.edge_u[a][s].iter().zip(&f.edge_u[a][s]) {
+                        m = m.max((x - y).abs());
+                    }
+                }
+            }
+        }
+        m
+    }
+    /// Largest absolute stored value.
+    pub fn max_abs(&self) -> f64 {
+        let z = Self { faces: FaceField::zeros(self.faces.dims), edges: self.edges.as_ref().map(|e| EdgeField::zeros(e.dims)) };
+        self.max_abs_diff(&z)
+    }
+}

@@ -1,0 +1,122 @@
+//! Compressed sparse row matrices with sorted column indices.
+use rayon::prelude::*;
+
+/// A square or rectangular CSR matrix; columns sorted and unique within each row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CsrMatrix {
+    pub nrows: usize,
+    pub ncols: usize,
+    pub row_ptr: Vec<usize>,
+    pub col_idx: Vec<usize>,
+    pub vals: Vec<f64>,
+}
+
+/// Rows per parallel task of the sparse matrix–vector product.
+const SPMV_ROWS: usize = 1024;
+
+impl CsrMatrix {
+    /// Build from per-row `(col, val)` lists; entries are sorted and duplicates summed.
+    pub fn from_rows(ncols: usize, rows: Vec<Vec<(usize, f64)>>) -> CsrMatrix {
+        let nrows = rows.len();
+        let mut row_ptr = Vec::with_capacity(nrows + 1);
+        let mut col_idx = Vec::new();
+        let mut vals = Vec::new();
+        row_ptr.push(0);
+        for mut r in rows {
+            r.sort_by_key(|e| e.0);
+            for (c, v) in r {
+                assert!(c < ncols, "column {c} out of range {ncols}");
+                if col_idx.len() > *row_ptr.last().unwrap() && *col_idx.last().unwrap() == c {
+                    *vals.last_mut().unwrap() += v;
+                } else {
+                    col_idx.push(c);
+                    vals.push(v);
+                }
+            }
+            row_ptr.push(col_idx.len());
+        }
+        CsrMatrix { nrows, ncols, row_ptr, col_idx, vals }
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.vals.len()
+    }
+
+    /// Entries of row `i` as `(columns, values)`.
+    #[inline]
+    pub fn row(&self, i: usize) -> (&[usize], &[f64]) {
+        let r = self.row_ptr[i]..self.row_ptr[i + 1];
+        (&self.col_idx[r.clone()], &self.vals[r])
+    }
+
+    /// Entry `(i, j)`, 0 when not stored.
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        let (c, v) = self.row(i);
+        c.binary_search(&j).map_or(0.0, |p| v[p])
+    }
+
+    /// `y = A x`, parallel over fixed row blocks (each row summed serially: deterministic).
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.ncols);
+        assert_eq!(y.len(), self.nrows);
+        y.par_chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| {
+            for (k, yi) in yc.iter_mut().enumerate() {
+                let (c, v) = self.row(blk * SPMV_ROWS + k);
+                let mut s = 0.0;
+                for (cj, vj) in c.iter().zip(v) {
+                    s += vj * x[*cj];
+                }
+                *yi = s;
+            }
+        });
+    }
+
+    /// The transpose.
+    pub fn transpose(&self) -> CsrMatrix {
+        let mut rows = vec![Vec::new(); self.ncols];
+        for i in 0..self.nrows {
+            let (c, v) = self.row(i);
+            for (j, x) in c.iter().zip(v) {
+                rows[*j].push((i, *x));
+            }
+        }
+        CsrMatrix::from_rows(self.nrows, rows)
+    }
+
+    /// `max |a_ij − a_ji| / max |a_ij|` (0 for a symmetric matrix, including the pattern).
+    pub fn asymmetry(&self) -> f64 {
+        let scale = self.vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if scale == 0.0 {
+            return 0.0;
+        }
+        let mut worst: f64 = 0.0;
+        for i in 0..self.nrows {
+            let (c, v) = self.row(i);
+            for (j, x) in c.iter().zip(v) {
+                worst = worst.max((x - self.get(*j, i)).abs());
+            }
+        }
+        worst / scale
+    }
+
+    /// Diagonal entries (0 where not stored).
+    pub fn diagonal(&self) -> Vec<f64> {
+        (0..self.nrows).map(|i| self.get(i, i)).collect()
+    }
+
+    /// `‖b − A x‖₂ / ‖b‖₂` (the plain residual norm when `b = 0`).
+    pub fn rel_residual(&self, x: &[f64], b: &[f64]) -> f64 {
+        let mut r = vec![0.0; self.nrows];
+        self.mul_vec(x, &mut r);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        let nb = crate::norm2(b);
+        let nr = crate::norm2(&r);
+        if nb > 0.0 {
+            nr / nb
+        } else {
+            nr
+        }
+    }
+}

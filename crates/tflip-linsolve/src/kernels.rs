@@ -1,0 +1,30 @@
+//! Deterministic parallel vector kernels.
+use rayon::prelude::*;
+
+/// Chunk length of every reduction: fixed, so partial sums do not depend on scheduling.
+pub const CHUNK: usize = 4096;
+
+/// `Σ x_i y_i`, summed per fixed chunk in parallel and then in chunk order.
+pub fn dot(x: &[f64], y: &[f64]) -> f64 {
+    debug_assert_eq!(x.len(), y.len());
+    let partial: Vec<f64> =
+        x.par_chunks(CHUNK).zip(y.par_chunks(CHUNK)).map(|(a, b)| a.iter().zip(b).map(|(p, q)| p * q).sum()).collect();
+    partial.iter().sum()
+}
+
+pub fn norm2(x: &[f64]) -> f64 {
+    dot(x, x).sqrt()
+}
+
+/// `y ← y + a x`.
+pub fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).for_each(|(yc, xc)| {
+        for (yi, xi) in yc.iter_mut().zip(xc) {
+            *yi += a * xi;
+        }
+    });
+}
+
+pub fn all_finite(x: &[f64]) -> bool {
+    x.par_chunks(CHUNK).all(|c| c.iter().all(|v| v.is_finite()))
+}

@@ -1,0 +1,230 @@
+//! Preconditioned Krylov solvers with deterministic reductions.
+use crate::csr::CsrMatrix;
+use crate::error::{SolveError, SolveInfo};
+use crate::ilu::{Ic0, Ilu0};
+use crate::kernels::{all_finite, axpy, dot, norm2};
+use crate::{LinearSolver, SolverParams};
+
+fn check_dims(a: &CsrMatrix, b: &[f64], x: &[f64]) -> Result<(), SolveError> {
+    if a.nrows != a.ncols || b.len() != a.nrows || x.len() != a.nrows {
+        return Err(SolveError::Dimension(format!(
+            "matrix {}x{}, rhs {}, x {}",
+            a.nrows,
+            a.ncols,
+            b.len(),
+            x.len()
+        )));
+    }
+    Ok(())
+}
+
+/// BiCGSTAB (van der Vorst 1992) with ILU(0) right preconditioning.
+///
+/// Converged means the recurrence residual reached the tolerance *and* the true residual
+/// `‖b − Ax‖/‖b‖` does too; if only the first holds the iteration restarts from the true
+/// residual (within the same iteration budget).
+pub struct Bicgstab {
+    pub params: SolverParams,
+}
+
+impl LinearSolver for Bicgstab {
+    fn name(&self) -> &'static str {
+        "bicgstab-ilu0"
+    }
+    fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        check_dims(a, b, x)?;
+        let n = a.nrows;
+        x.iter_mut().for_each(|v| *v = 0.0);
+        let nb = norm2(b);
+        if nb == 0.0 {
+            return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
+        }
+        if !nb.is_finite() {
+            return Err(SolveError::NonFinite { iteration: 0 });
+        }
+        let m = Ilu0::new(a)?;
+        let tol = self.params.rel_tol;
+        let mut it = 0;
+        let mut r = b.to_vec();
+        let (mut p, mut v, mut y, mut s, mut z, mut t) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        loop {
+            // (Re)start from the current true residual r.
+            let r_hat = r.clone();
+            let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
+            p.iter_mut().for_each(|e| *e = 0.0);
+            v.iter_mut().for_each(|e| *e = 0.0);
+            let mut rel = norm2(&r) / nb;
+            while rel > tol && it < self.params.max_iters {
+                it += 1;
+                let rho_new = dot(&r_hat, &r);
+                if rho_new == 0.0 {
+                    return Err(SolveError::Breakdown { iteration: it, reason: "rho = (r̂, r) = 0" });
+                }
+                let beta = (rho_new / rho) * (alpha / omega);
+                rho = rho_new;
+                for i in 0..n {
+                    p[i] = r[i] + beta * (p[i] - omega * v[i]);
+                }
+                y.copy_from_slice(&p);
+                m.apply(&mut y);
+                a.mul_vec(&y, &mut v);
+                let rv = dot(&r_hat, &v);
+                if rv == 0.0 {
+                    return Err(SolveError::Breakdown { iteration: it, reason: "(r̂, A M⁻¹ p) = 0" });
+                }
+                alpha = rho / rv;
+                for i in 0..n {
+                    s[i] = r[i] - alpha * v[i];
+                }
+                axpy(alpha, &y, x);
+                let ns = norm2(&s);
+                if ns / nb <= tol {
+                    r.copy_from_slice(&s);
+                    break;
+                }
+                z.copy_from_slice(&s);
+                m.apply(&mut z);
+                a.mul_vec(&z, &mut t);
+                let tt = dot(&t, &t);
+                if tt == 0.0 {
+                    return Err(SolveError::Breakdown { iteration: it, reason: "(t, t) = 0" });
+                }
+                omega = dot(&t, &s) / tt;
+                if omega == 0.0 {
+                    return Err(SolveError::Breakdown { iteration: it, reason: "omega = 0" });
+                }
+                axpy(omega, &z, x);
+                for i in 0..n {
+                    r[i] = s[i] - omega * t[i];
+                }
+                rel = norm2(&r) / nb;
+                if !rel.is_finite() {
+                    return Err(SolveError::NonFinite { iteration: it });
+                }
+            }
+            let true_rel = a.rel_residual(x, b);
+            if !true_rel.is_finite() || !all_finite(x) {
+                return Err(SolveError::NonFinite { iteration: it });
+            }
+            if true_rel <= tol {
+                return Ok(SolveInfo { iterations: it, rel_residual: true_rel });
+            }
+            if it >= self.params.max_iters {
+                return Err(SolveError::NoConvergence { iterations: it, rel_residual: true_rel, rel_tol: tol });
+            }
+            // Recurrence and true residual drifted apart: restart from the true one.
+            a.mul_vec(x, &mut r);
+            for i in 0..n {
+                r[i] = b[i] - r[i];
+            }
+        }
+    }
+}
+
+/// Preconditioner of [`Pcg`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PcgPreconditioner {
+    Ic0,
+    Jacobi,
+}
+
+/// Preconditioned conjugate gradients for symmetric positive definite matrices. A matrix
+/// that is not SPD either breaks down (`pᵀAp ≤ 0`, a failed IC(0) pivot) or fails the final
+/// true-residual check; it never returns an unconverged `x` as a success.
+pub struct Pcg {
+    pub params: SolverParams,
+    pub precond: PcgPreconditioner,
+}
+
+enum Prec {
+    Ic0(Ic0),
+    Jacobi(Vec<f64>),
+}
+
+impl Prec {
+    fn apply(&self, r: &[f64], z: &mut [f64]) {
+        match self {
+            Prec::Ic0(m) => {
+                z.copy_from_slice(r);
+                m.apply(z);
+            }
+            Prec::Jacobi(inv) => {
+                for i in 0..r.len() {
+                    z[i] = r[i] * inv[i];
+                }
+            }
+        }
+    }
+}
+
+impl LinearSolver for Pcg {
+    fn name(&self) -> &'static str {
+        match self.precond {
+            PcgPreconditioner::Ic0 => "pcg-ic0",
+            PcgPreconditioner::Jacobi => "pcg-jacobi",
+        }
+    }
+    fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        check_dims(a, b, x)?;
+        let n = a.nrows;
+        x.iter_mut().for_each(|v| *v = 0.0);
+        let nb = norm2(b);
+        if nb == 0.0 {
+            return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
+        }
+        let prec = match self.precond {
+            PcgPreconditioner::Ic0 => Prec::Ic0(Ic0::new(a)?),
+            PcgPreconditioner::Jacobi => {
+                let d = a.diagonal();
+                if let Some(i) = d.iter().position(|v| !(*v > 0.0)) {
+                    return Err(SolveError::Factorization(format!(
+                        "Jacobi: diagonal entry {} in row {i} is not positive",
+                        d[i]
+                    )));
+                }
+                Prec::Jacobi(d.iter().map(|v| 1.0 / v).collect())
+            }
+        };
+        let tol = self.params.rel_tol;
+        let mut r = b.to_vec();
+        let mut z = vec![0.0; n];
+        prec.apply(&r, &mut z);
+        let mut p = z.clone();
+        let mut q = vec![0.0; n];
+        let mut rz = dot(&r, &z);
+        let mut it = 0;
+        let mut rel = 1.0;
+        while rel > tol && it < self.params.max_iters {
+            it += 1;
+            a.mul_vec(&p, &mut q);
+            let pq = dot(&p, &q);
+            if !(pq > 0.0) {
+                return Err(SolveError::Breakdown { iteration: it, reason: "pᵀAp ≤ 0: matrix not positive definite" });
+            }
+            let alpha = rz / pq;
+            axpy(alpha, &p, x);
+            axpy(-alpha, &q, &mut r);
+            rel = norm2(&r) / nb;
+            if !rel.is_finite() {
+                return Err(SolveError::NonFinite { iteration: it });
+            }
+            prec.apply(&r, &mut z);
+            let rz_new = dot(&r, &z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for i in 0..n {
+                p[i] = z[i] + beta * p[i];
+            }
+        }
+        let true_rel = a.rel_residual(x, b);
+        if !true_rel.is_finite() {
+            return Err(SolveError::NonFinite { iteration: it });
+        }
+        if true_rel <= tol {
+            Ok(SolveInfo { iterations: it, rel_residual: true_rel })
+        } else {
+            Err(SolveError::NoConvergence { iterations: it, rel_residual: true_rel, rel_tol: tol })
+        }
+    }
+}

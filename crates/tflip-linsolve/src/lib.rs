@@ -1,0 +1,94 @@
+//! Sparse matrices and linear solvers for the T-Poisson systems.
+//!
+//! Every solver implements [`LinearSolver`] and is selected by [`SolverKind`]; each returns
+//! a [`SolveInfo`] (iterations, *true* final relative residual `‖b − Ax‖₂ / ‖b‖₂`) or a
+//! typed [`SolveError`] — an iterative solver that stops above its tolerance reports
+//! `NoConvergence`, never a silent wrong answer.
+//!
+//! Reductions (dot products, norms) use fixed-size chunks summed in order, so results are
+//! bitwise identical for any rayon thread count.
+mod csr;
+mod error;
+mod ilu;
+mod kernels;
+mod krylov;
+mod lu;
+
+pub use csr::CsrMatrix;
+pub use error::{SolveError, SolveInfo};
+pub use ilu::{Ic0, Ilu0};
+pub use kernels::{dot, norm2};
+pub use krylov::{Bicgstab, Pcg, PcgPreconditioner};
+pub use lu::SparseLu;
+
+use serde::{Deserialize, Serialize};
+
+/// Tolerance and iteration limit of an iterative solve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverParams {
+    /// Target relative residual `‖b − Ax‖₂ / ‖b‖₂`.
+    pub rel_tol: f64,
+    /// Iteration cap (ignored by direct solvers).
+    pub max_iters: usize,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        SolverParams { rel_tol: 1e-10, max_iters: 2000 }
+    }
+}
+
+/// A solver of `A x = b` for square sparse `A`.
+pub trait LinearSolver: Send + Sync {
+    fn name(&self) -> &'static str;
+    /// Solve into `x` (its input is ignored; solves start from zero).
+    fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError>;
+}
+
+/// The registered solvers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKind {
+    /// BiCGSTAB with ILU(0) right preconditioning (the thesis's choice; any matrix).
+    BicgstabIlu0,
+    /// faer's sparse LU with partial pivoting (direct reference; small systems).
+    SparseLu,
+    /// Conjugate gradients with IC(0) (symmetric positive definite systems only).
+    PcgIc0,
+    /// Conjugate gradients with Jacobi (symmetric positive definite systems only).
+    PcgJacobi,
+}
+
+impl SolverKind {
+    pub const ALL: [SolverKind; 4] =
+        [SolverKind::BicgstabIlu0, SolverKind::SparseLu, SolverKind::PcgIc0, SolverKind::PcgJacobi];
+    pub fn build(self, params: SolverParams) -> Box<dyn LinearSolver> {
+        match self {
+            SolverKind::BicgstabIlu0 => Box::new(Bicgstab { params }),
+            SolverKind::SparseLu => Box::new(SparseLu),
+            SolverKind::PcgIc0 => Box::new(Pcg { params, precond: PcgPreconditioner::Ic0 }),
+            SolverKind::PcgJacobi => Box::new(Pcg { params, precond: PcgPreconditioner::Jacobi }),
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::BicgstabIlu0 => "bicgstab-ilu0",
+            SolverKind::SparseLu => "sparse-lu",
+            SolverKind::PcgIc0 => "pcg-ic0",
+            SolverKind::PcgJacobi => "pcg-jacobi",
+        }
+    }
+    /// Whether the solver requires a symmetric positive definite matrix.
+    pub fn needs_spd(self) -> bool {
+        matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi)
+    }
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        SolverKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| {
+            format!("unknown solver '{s}' (expected bicgstab-ilu0, sparse-lu, pcg-ic0 or pcg-jacobi)")
+        })
+    }
+}

@@ -1,0 +1,55 @@
+//! faer's sparse LU with partial pivoting, the direct reference solver.
+use crate::csr::CsrMatrix;
+use crate::error::{SolveError, SolveInfo};
+use crate::LinearSolver;
+use faer::prelude::*;
+use faer::sparse::{SparseColMat, Triplet};
+
+/// Relative residual above which a direct solve is reported as failed: a backward-stable
+/// LU on these well-scaled Laplacians reaches ~1e-14; 1e-8 only catches a singular or
+/// catastrophically ill-conditioned system.
+pub const DIRECT_RESIDUAL_LIMIT: f64 = 1e-8;
+
+/// Direct solve with `sp_lu` (COLAMD ordering). Memory and time grow fast with size
+/// (notes: 64k unknowns factor in ~8 s); use it as a reference on small systems.
+pub struct SparseLu;
+
+impl LinearSolver for SparseLu {
+    fn name(&self) -> &'static str {
+        "sparse-lu"
+    }
+    fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        if a.nrows != a.ncols || b.len() != a.nrows || x.len() != a.nrows {
+            return Err(SolveError::Dimension(format!("matrix {}x{}, rhs {}", a.nrows, a.ncols, b.len())));
+        }
+        let n = a.nrows;
+        if n == 0 {
+            return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
+        }
+        let mut trip = Vec::with_capacity(a.nnz());
+        for i in 0..n {
+            let (c, v) = a.row(i);
+            for (j, val) in c.iter().zip(v) {
+                trip.push(Triplet::new(i, *j, *val));
+            }
+        }
+        let m = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip)
+            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        let lu = m.sp_lu().map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        let rhs = Col::<f64>::from_fn(n, |i| b[i]);
+        let sol = lu.solve(&rhs);
+        for i in 0..n {
+            x[i] = sol[i];
+        }
+        let rel = a.rel_residual(x, b);
+        if !rel.is_finite() {
+            return Err(SolveError::NonFinite { iteration: 0 });
+        }
+        if rel > DIRECT_RESIDUAL_LIMIT {
+            return Err(SolveError::Factorization(format!(
+                "LU residual {rel:.3e} > {DIRECT_RESIDUAL_LIMIT:e}: matrix singular or ill-conditioned"
+            )));
+        }
+        Ok(SolveInfo { iterations: 0, rel_residual: rel })
+    }
+}

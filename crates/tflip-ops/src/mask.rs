@@ -1,0 +1,123 @@
+//! 27-weight T-Laplacian masks (eqs. 3.7–3.12 and 4.7–4.9), 1/m².
+//!
+//! Weights are indexed by the offset `(di, dj, dk) ∈ {−1,0,1}³` of the cell from the centre,
+//! `index = (di+1)·9 + (dj+1)·3 + (dk+1)` (dk fastest; the centre is 13), as in `tflip mask`.
+//!
+//! For the consistent methods the mask of a cell is computed as the divergence (eq. 3.10 or
+//! 4.12) of the T-gradients (eqs. 4.3, 4.5) at its surface points, which is exactly what the
+//! thesis's unit pulses (eq. 4.7) extract, since every operator is linear. The face method's
+//! mask is the Φ-mapped 36-face pulse mask of chapter 3.
+use crate::divergence::surface_terms;
+use crate::gradient::t_gradient;
+use crate::method::{MaskScale, Method};
+use crate::point::{ComponentStatus, OpContext};
+use tflip_grid::{offset, Axis, Cell, CellClass};
+
+/// Index of an offset in the 27-array.
+#[inline]
+pub fn local_index(off: [i64; 3]) -> usize {
+    ((off[0] + 1) * 9 + (off[1] + 1) * 3 + (off[2] + 1)) as usize
+}
+
+/// Offset of an index of the 27-array.
+#[inline]
+pub fn local_offset(i: usize) -> [i64; 3] {
+    [(i / 9) as i64 - 1, ((i / 3) % 3) as i64 - 1, (i % 3) as i64 - 1]
+}
+
+pub const CENTRE: usize = 13;
+
+/// The mask of cell `c` under the current cell classes, before boundary folding.
+///
+/// For consistent methods this already contains every boundary rule: Neumann points drop
+/// out, solid neighbours get zero weight, empty neighbours keep a weight that multiplies
+/// `p = 0`. For the face method it depends on the tensors only.
+pub fn cell_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
+    match method {
+        Method::Face(reading) => face_pulse_mask(ctx, c, reading.mask_scale),
+        _ => composed_mask(method, ctx, c),
+    }
+}
+
+/// Divergence ∘ T-gradient at cell `c`, restricted to free (non-Neumann) components.
+fn composed_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
+    let mut m = [0.0; 27];
+    let (terms, n) = surface_terms(method, ctx.dims.h, c);
+    for t in &terms[..n] {
+        if t.point.status(ctx, t.comp) != ComponentStatus::Free {
+            continue;
+        }
+        for (cell, w) in t_gradient(method, ctx, &t.point, t.comp).iter() {
+            let off = [cell[0] - c[0], cell[1] - c[1], cell[2] - c[2]];
+            m[local_index(off)] += t.coef * w;
+        }
+    }
+    m
+}
+
+/// Chapter 3: apply the T-Laplacian of eq. 3.6 (cell T-gradients of eq. 3.5 at the six
+/// neighbours, from face values) to unit pulses on the 36 faces, and map face weights to
+/// cells with Φ (eq. 3.11): half to each incident cell inside the 3x3x3 block, all of it to
+/// the only one inside.
+fn face_pulse_mask(ctx: &OpContext, c: Cell, scale: MaskScale) -> [f64; 27] {
+    let h = ctx.dims.h;
+    let mut m = [0.0; 27];
+    let in_block = |o: [i64; 3]| o.iter().all(|v| v.abs() <= 1);
+    // Φ-mapped face value of the face between block offsets `lo` and `lo + e_d`, times w.
+    let add_face = |m: &mut [f64; 27], lo: [i64; 3], d: Axis, w: f64| {
+        let hi = offset(lo, d.unit());
+        match (in_block(lo), in_block(hi)) {
+            (true, true) => {
+                m[local_index(lo)] += 0.5 * w;
+                m[local_index(hi)] += 0.5 * w;
+            }
+            (true, false) => m[local_index(lo)] += w,
+            (false, true) => m[local_index(hi)] += w,
+            (false, false) => unreachable!("a neighbour's face always touches the block"),
+        }
+    };
+    for a in Axis::ALL {
+        for s in [1i64, -1] {
+            let e = a.unit();
+            let nb = [s * e[0], s * e[1], s * e[2]];
+            let t = ctx.tensor(offset(c, nb));
+            // Laplacian weight of G_a(nb): ±1/(2h); G_a = (1/h) Σ_d T[a][d] (q⁺_d − q⁻_d).
+            let outer = s as f64 / (2.0 * h);
+            for d in Axis::ALL {
+                let w = outer * t[(a.index(), d.index())] / h;
+                if w == 0.0 {
+                    continue;
+                }
+                let below = offset(nb, [-d.unit()[0], -d.unit()[1], -d.unit()[2]]);
+                add_face(&mut m, nb, d, w); // upper face of nb along d
+                add_face(&mut m, below, d, -w); // lower face of nb along d
+            }
+        }
+    }
+    let k = match scale {
+        MaskScale::Classical => 4.0,
+        MaskScale::Literal => 1.0,
+    };
+    m.map(|v| v * k)
+}
+
+/// Apply the cell boundary conditions to a mask: empty neighbours are dropped (Dirichlet
+/// `p = 0`, eq. 3.16) and solid neighbours' weights are added to the centre (the Neumann
+/// ghost `p_solid = p_centre`; a no-op for consistent methods, whose solid weights are 0).
+pub fn fold_boundary(mask: &[f64; 27], ctx: &OpContext, c: Cell) -> [f64; 27] {
+    let mut out = *mask;
+    for i in 0..27 {
+        if i == CENTRE {
+            continue;
+        }
+        match ctx.classes.get(offset(c, local_offset(i))) {
+            CellClass::Fluid => {}
+            CellClass::Empty => out[i] = 0.0,
+            CellClass::Solid => {
+                out[CENTRE] += out[i];
+                out[i] = 0.0;
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,180 @@
+//! Surface points of a cell (face and edge centres), what they store and their boundary
+//! status (eqs. 3.16–3.17, 4.10–4.11).
+use nalgebra::Matrix3;
+use tflip_grid::{offset, Axis, Cell, CellClass, CellClasses, GridDims, StaggeredVelocity, TensorField};
+
+/// A face or edge centre, addressed as in [`tflip_grid::FaceField`] / [`tflip_grid::EdgeField`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Point {
+    /// Face normal to `axis` between cells `at − e_axis` and `at`.
+    Face { axis: Axis, at: Cell },
+    /// Edge parallel to `along`, shared by `at`, `at − e_a`, `at − e_b`, `at − e_a − e_b`
+    /// with `(a, b) = along.others()`.
+    Edge { along: Axis, at: Cell },
+}
+
+/// What the projection does with one stored component of a point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ComponentStatus {
+    /// No incident fluid cell: left untouched.
+    Inactive,
+    /// Neumann (solid boundary through the point): set to the solid velocity (0, static
+    /// solids), T-gradient excluded from the matrix.
+    Neumann,
+    /// Updated by `u ← u − (Δt/ρ) ∇_T p`.
+    Free,
+}
+
+/// Everything an operator reads: grid, classes and the (static) tensor field.
+#[derive(Clone, Copy)]
+pub struct OpContext<'a> {
+    pub dims: GridDims,
+    pub classes: &'a CellClasses,
+    pub tensors: &'a TensorField,
+}
+
+impl<'a> OpContext<'a> {
+    pub fn new(classes: &'a CellClasses, tensors: &'a TensorField) -> Self {
+        assert_eq!(classes.dims.n(), tensors.dims.n(), "classes and tensors must share the grid");
+        OpContext { dims: classes.dims, classes, tensors }
+    }
+    #[inline]
+    pub fn solid(&self, c: Cell) -> bool {
+        self.classes.get(c) == CellClass::Solid
+    }
+    #[inline]
+    pub fn fluid(&self, c: Cell) -> bool {
+        self.classes.get(c) == CellClass::Fluid
+    }
+    /// The tensor the operators use at a cell (identity in solids and outside).
+    #[inline]
+    pub fn tensor(&self, c: Cell) -> &Matrix3<f64> {
+        self.tensors.effective(self.classes, c)
+    }
+}
+
+impl Point {
+    /// Incident cells: 2 for a face `[low, high]`, 4 for an edge `[c00, c10, c01, c11]`
+    /// (`c10` is displaced along `a`, `c01` along `b`; `c11 = at`).
+    pub fn incident(&self) -> ([Cell; 4], usize) {
+        match *self {
+            Point::Face { axis, at } => {
+                let mut lo = at;
+                lo[axis.index()] -= 1;
+                ([lo, at, at, at], 2)
+            }
+            Point::Edge { along, at } => {
+                let (a, b) = along.others();
+                let mut c00 = at;
+                c00[a.index()] -= 1;
+                c00[b.index()] -= 1;
+                let mut c10 = at;
+                c10[b.index()] -= 1;
+                let mut c01 = at;
+                c01[a.index()] -= 1;
+                ([c00, c10, c01, at], 4)
+            }
+        }
+    }
+    /// The stored components: the normal axis of a face, the two in-plane axes of an edge.
+    pub fn components(&self) -> ([Axis; 2], usize) {
+        match *self {
+            Point::Face { axis, .. } => ([axis, axis], 1),
+            Point::Edge { along, .. } => {
+                let (a, b) = along.others();
+                ([a, b], 2)
+            }
+        }
+    }
+    /// The tensor of the point: mean of the incident cells' tensors (eqs. 3.14, 4.3, 4.5).
+    pub fn tensor(&self, ctx: &OpContext) -> Matrix3<f64> {
+        let (cells, n) = self.incident();
+        let mut t = Matrix3::zeros();
+        for c in &cells[..n] {
+            t += ctx.tensor(*c);
+        }
+        t / n as f64
+    }
+    /// Boundary status of stored component `comp`.
+    pub fn status(&self, ctx: &OpContext, comp: Axis) -> ComponentStatus {
+        let (cells, n) = self.incident();
+        if !cells[..n].iter().any(|&c| ctx.fluid(c)) {
+            return ComponentStatus::Inactive;
+        }
+        let neumann = match *self {
+            // Eq. 3.17: a face with a solid incident cell.
+            Point::Face { .. } => ctx.solid(cells[0]) || ctx.solid(cells[1]),
+            // Eqs. 4.10–4.11: a solid on each side of the line normal to `comp`.
+            Point::Edge { along, .. } => {
+                let (a, _) = along.others();
+                let s = cells.map(|c| ctx.solid(c));
+                let [c00, c10, c01, c11] = s;
+                if comp == a {
+                    (c00 || c10) && (c01 || c11)
+                } else {
+                    (c00 || c01) && (c10 || c11)
+                }
+            }
+        };
+        if neumann {
+            ComponentStatus::Neumann
+        } else {
+            ComponentStatus::Free
+        }
+    }
+    /// The stored value of component `comp` (0 when the layout has no such point).
+    #[inline]
+    pub fn value(&self, vel: &StaggeredVelocity, comp: Axis) -> f64 {
+        match *self {
+            Point::Face { axis, at } => {
+                debug_assert_eq!(axis, comp);
+                vel.faces.get(axis, at)
+            }
+            Point::Edge { along, at } => vel.edges.as_ref().map_or(0.0, |e| e.get(along, comp, at)),
+        }
+    }
+    /// Position in metres.
+    pub fn position(&self, h: f64) -> [f64; 3] {
+        let (at, lowered): (Cell, [bool; 3]) = match *self {
+            Point::Face { axis, at } => {
+                let mut l = [false; 3];
+                l[axis.index()] = true;
+                (at, l)
+            }
+            Point::Edge { along, at } => {
+                let mut l = [true; 3];
+                l[along.index()] = false;
+                (at, l)
+            }
+        };
+        [0, 1, 2].map(|d| (at[d] as f64 + if lowered[d] { 0.0 } else { 0.5 }) * h)
+    }
+}
+
+/// Face points of a cell: `(point, outward sign)` for the lower and upper face on each axis.
+pub fn cell_faces(c: Cell) -> [(Point, f64); 6] {
+    let f = |a: Axis, up: bool| {
+        let at = if up { offset(c, a.unit()) } else { c };
+        (Point::Face { axis: a, at }, if up { 1.0 } else { -1.0 })
+    };
+    [f(Axis::X, false), f(Axis::X, true), f(Axis::Y, false), f(Axis::Y, true), f(Axis::Z, false), f(Axis::Z, true)]
+}
+
+/// Edge points of a cell: `(point, outward signs along (a, b))` for the 12 edges.
+pub fn cell_edges(c: Cell) -> [(Point, [f64; 2]); 12] {
+    let mut out = [(Point::Face { axis: Axis::X, at: c }, [0.0; 2]); 12];
+    let mut n = 0;
+    for along in Axis::ALL {
+        let (a, b) = along.others();
+        for da in 0..2i64 {
+            for db in 0..2i64 {
+                let mut at = c;
+                at[a.index()] += da;
+                at[b.index()] += db;
+                out[n] = (Point::Edge { along, at }, [(2 * da - 1) as f64, (2 * db - 1) as f64]);
+                n += 1;
+            }
+        }
+    }
+    out
+}

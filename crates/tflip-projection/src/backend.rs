@@ -1,0 +1,204 @@
+//! The projection backends.
+use crate::assembly::{assemble, TPoissonSystem};
+use crate::stats::{divergence_field, for_each_component, neumann_to_solid, DivergenceStats};
+use serde::Serialize;
+use std::fmt;
+use std::time::Instant;
+use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
+use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
+use tflip_ops::gradient::t_gradient;
+use tflip_ops::{ComponentStatus, Method, OpContext};
+
+/// Physical parameters of one projection.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProjectionSettings {
+    /// Time step, s (> 0).
+    pub dt: f64,
+    /// Density, kg/m³ (> 0).
+    pub rho: f64,
+}
+
+/// Wall-clock seconds of the three phases.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Timings {
+    pub assembly_s: f64,
+    pub solve_s: f64,
+    pub update_s: f64,
+}
+
+/// What a projection did.
+#[derive(Clone, Debug)]
+pub struct ProjectionReport {
+    pub method: Method,
+    /// Pressure per cell, Pa (0 in non-fluid cells), cell-index order.
+    pub cell_p: Vec<f64>,
+    /// The method's own divergence (eq. 3.10 or 4.12) before and after, over fluid cells.
+    pub div_before: DivergenceStats,
+    pub div_after: DivergenceStats,
+    pub solve: SolveInfo,
+    /// `max|a_ij − a_ji| / max|a_ij|` of the assembled matrix.
+    pub asymmetry: f64,
+    pub num_unknowns: usize,
+    pub nnz: usize,
+    pub timings: Timings,
+}
+
+/// Why a projection failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ProjectionError {
+    InvalidSettings(String),
+    /// The velocity layout does not match the method (edges missing for face + edge).
+    Layout(String),
+    Solve(SolveError),
+}
+
+impl fmt::Display for ProjectionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ProjectionError::InvalidSettings(m) => write!(f, "invalid projection settings: {m}"),
+            ProjectionError::Layout(m) => write!(f, "velocity layout: {m}"),
+            ProjectionError::Solve(e) => write!(f, "pressure solve failed: {e}"),
+        }
+    }
+}
+impl std::error::Error for ProjectionError {}
+
+/// A pressure projection: make `vel` (T-)divergence-free on the fluid cells.
+pub trait ProjectionBackend: Send + Sync {
+    fn method(&self) -> Method;
+    /// Project `vel` in place.
+    fn project(
+        &self,
+        classes: &CellClasses,
+        tensors: &TensorField,
+        vel: &mut StaggeredVelocity,
+        settings: ProjectionSettings,
+        solver: &dyn LinearSolver,
+    ) -> Result<ProjectionReport, ProjectionError>;
+}
+
+/// The registered backends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ProjectionMethod {
+    FaceEdge,
+    FacesOnly,
+    Face(tflip_ops::FaceReading),
+    Isotropic,
+}
+
+impl ProjectionMethod {
+    pub fn backend(self) -> Box<dyn ProjectionBackend> {
+        Box::new(StencilProjection { method: self.into() })
+    }
+}
+
+impl From<ProjectionMethod> for Method {
+    fn from(m: ProjectionMethod) -> Method {
+        match m {
+            ProjectionMethod::FaceEdge => Method::FaceEdge,
+            ProjectionMethod::FacesOnly => Method::FacesOnly,
+            ProjectionMethod::Face(r) => Method::Face(r),
+            ProjectionMethod::Isotropic => Method::Isotropic,
+        }
+    }
+}
+
+impl From<Method> for ProjectionMethod {
+    fn from(m: Method) -> ProjectionMethod {
+        match m {
+            Method::FaceEdge => ProjectionMethod::FaceEdge,
+            Method::FacesOnly => ProjectionMethod::FacesOnly,
+            Method::Face(r) => ProjectionMethod::Face(r),
+            Method::Isotropic => ProjectionMethod::Isotropic,
+        }
+    }
+}
+
+/// The backend of every stencil method: assemble with [`assemble`], solve, subtract the
+/// method's T-gradient on free components. All four methods share it; they differ only in
+/// the operator definitions of `tflip-ops`.
+pub struct StencilProjection {
+    pub method: Method,
+}
+
+impl StencilProjection {
+    /// Subtract `∇_T p̃` (p̃ = Δt p / ρ per cell) on every free component.
+    pub fn apply_gradient(&self, ctx: &OpContext, p_tilde: &[f64], vel: &mut StaggeredVelocity) {
+        let dims = ctx.dims;
+        let method = self.method;
+        let p_at = |c: tflip_grid::Cell| match dims.try_index(c) {
+            Some(i) if ctx.classes.classes[i] == CellClass::Fluid => p_tilde[i],
+            _ => 0.0,
+        };
+        for_each_component(method, ctx, vel, |st, u, (point, comp)| {
+            if st == ComponentStatus::Free {
+                *u -= t_gradient(method, ctx, &point, comp).eval(p_at);
+            }
+        });
+    }
+
+    /// Assemble only (for inspection and benchmarks).
+    pub fn system(&self, ctx: &OpContext) -> TPoissonSystem {
+        assemble(self.method, ctx)
+    }
+}
+
+impl ProjectionBackend for StencilProjection {
+    fn method(&self) -> Method {
+        self.method
+    }
+
+    fn project(
+        &self,
+        classes: &CellClasses,
+        tensors: &TensorField,
+        vel: &mut StaggeredVelocity,
+        s: ProjectionSettings,
+        solver: &dyn LinearSolver,
+    ) -> Result<ProjectionReport, ProjectionError> {
+        if !(s.dt > 0.0 && s.dt.is_finite()) || !(s.rho > 0.0 && s.rho.is_finite()) {
+            return Err(ProjectionError::InvalidSettings(format!("dt = {}, rho = {} must be positive", s.dt, s.rho)));
+        }
+        if self.method.uses_edges() && vel.edges.is_none() {
+            return Err(ProjectionError::Layout(format!("{} needs edge velocities", self.method)));
+        }
+        if vel.faces.dims.n() != classes.dims.n() {
+            return Err(ProjectionError::Layout("velocity and cell grids differ".into()));
+        }
+        let ctx = OpContext::new(classes, tensors);
+        let method = self.method;
+        let t0 = Instant::now();
+        neumann_to_solid(method, &ctx, vel);
+        let sys = assemble(method, &ctx);
+        let t1 = Instant::now();
+        let d = divergence_field(method, &ctx, vel);
+        let div_before = DivergenceStats::of(&d);
+        let b: Vec<f64> = d.iter().map(|v| -v).collect();
+        let mut x = vec![0.0; sys.num_unknowns()];
+        let solve = solver.solve(&sys.matrix, &b, &mut x).map_err(ProjectionError::Solve)?;
+        let t2 = Instant::now();
+        let mut p_tilde = vec![0.0; ctx.dims.num_cells()];
+        for (u, &c) in sys.unknown_cell.iter().enumerate() {
+            p_tilde[c] = x[u];
+        }
+        self.apply_gradient(&ctx, &p_tilde, vel);
+        let div_after = DivergenceStats::of(&divergence_field(method, &ctx, vel));
+        let t3 = Instant::now();
+        let scale = s.rho / s.dt;
+        Ok(ProjectionReport {
+            method,
+            cell_p: p_tilde.iter().map(|v| v * scale).collect(),
+            div_before,
+            div_after,
+            solve,
+            asymmetry: sys.matrix.asymmetry(),
+            num_unknowns: sys.num_unknowns(),
+            nnz: sys.matrix.nnz(),
+            timings: Timings {
+                assembly_s: (t1 - t0).as_secs_f64(),
+                solve_s: (t2 - t1).as_secs_f64(),
+                update_s: (t3 - t2).as_secs_f64(),
+            },
+        })
+    }
+}
