@@ -127,3 +127,54 @@ fn face_mask_cross_terms_are_four_times_too_large_when_normalized() {
     assert!((quadratic_response(Method::FACE, &t, &d) / exact_d - 1.0).abs() < 1e-12);
     assert!((quadratic_response(Method::FACE_LITERAL, &t, &d) / exact_d - 0.25).abs() < 1e-12);
 }
+
+/// Symbol `σ(k) = −Σ_o m_o cos(k·o)` of a uniform-tensor mask: positive for all k ≠ 0 iff
+/// the discrete operator is elliptic (−∇·T∇ is positive for SPD T).
+fn min_symbol(method: Method, t: &Tensor) -> f64 {
+    let m = block_mask(method, 1.0, &[*t; 27]);
+    let n = 16;
+    let mut min = f64::INFINITY;
+    for a in 0..n {
+        for b in 0..n {
+            for c in 0..n {
+                if a + b + c == 0 {
+                    continue;
+                }
+                let k = [a, b, c].map(|v| std::f64::consts::TAU * v as f64 / n as f64);
+                let s: f64 = -(0..27)
+                    .map(|i| {
+                        let o = local_offset(i);
+                        m[i] * (k[0] * o[0] as f64 + k[1] * o[1] as f64 + k[2] * o[2] as f64).cos()
+                    })
+                    .sum::<f64>();
+                min = min.min(s);
+            }
+        }
+    }
+    min
+}
+
+/// Finding D2 (continued): with the cross terms over-weighted, the face method's operator is
+/// not elliptic for a strongly anisotropic rotated tensor (its symbol changes sign), while
+/// the face + edge and faces-only operators stay elliptic. The projection test
+/// `face_method_residual_divergence_is_measured` shows the consequence: the solve diverges.
+#[test]
+fn face_method_loses_ellipticity_for_rotated_linear_tensors() {
+    let r = std::f64::consts::FRAC_1_SQRT_2;
+    let t = common::eig([1.0, 0.01, 0.01], [r, r, 0.0], [0.0, 0.0, 1.0]);
+    for method in [Method::FaceEdge, Method::FacesOnly] {
+        let s = min_symbol(method, &t);
+        assert!(s >= -1e-12, "{method}: min symbol {s:e}");
+    }
+    for method in [Method::FACE, Method::FACE_LITERAL] {
+        let s = min_symbol(method, &t);
+        assert!(s < -0.1, "{method}: min symbol {s:e}, expected a sign change");
+    }
+    // The continuous symbol of the normalized face operator is kᵀ(diag T + 4 offdiag T)k:
+    // elliptic while that matrix is SPD. λ = (1, 0.5, 0.5) at 45° already is not
+    // (T_xx = 0.75, 4 T_xy = 1); λ = (1, 0.8, 0.8) at 45° still is (0.9 vs 0.4).
+    let half = common::eig([1.0, 0.5, 0.5], [r, r, 0.0], [0.0, 0.0, 1.0]);
+    assert!(min_symbol(Method::FACE, &half) < 0.0);
+    let mild = common::eig([1.0, 0.8, 0.8], [r, r, 0.0], [0.0, 0.0, 1.0]);
+    assert!(min_symbol(Method::FACE, &mild) > 0.0);
+}

@@ -3,20 +3,8 @@ use crate::csr::CsrMatrix;
 use crate::error::{SolveError, SolveInfo};
 use crate::ilu::{Ic0, Ilu0};
 use crate::kernels::{all_finite, axpy, dot, norm2};
+use crate::check_inputs;
 use crate::{LinearSolver, SolverParams};
-
-fn check_dims(a: &CsrMatrix, b: &[f64], x: &[f64]) -> Result<(), SolveError> {
-    if a.nrows != a.ncols || b.len() != a.nrows || x.len() != a.nrows {
-        return Err(SolveError::Dimension(format!(
-            "matrix {}x{}, rhs {}, x {}",
-            a.nrows,
-            a.ncols,
-            b.len(),
-            x.len()
-        )));
-    }
-    Ok(())
-}
 
 /// BiCGSTAB (van der Vorst 1992) with ILU(0) right preconditioning.
 ///
@@ -32,15 +20,12 @@ impl LinearSolver for Bicgstab {
         "bicgstab-ilu0"
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
-        check_dims(a, b, x)?;
+        check_inputs(a, b, x)?;
         let n = a.nrows;
         x.iter_mut().for_each(|v| *v = 0.0);
         let nb = norm2(b);
         if nb == 0.0 {
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
-        }
-        if !nb.is_finite() {
-            return Err(SolveError::NonFinite { iteration: 0 });
         }
         let m = Ilu0::new(a)?;
         let tol = self.params.rel_tol;
@@ -129,7 +114,8 @@ pub enum PcgPreconditioner {
     Jacobi,
 }
 
-/// Preconditioned conjugate gradients for symmetric positive definite matrices. A matrix
+/// Preconditioned conjugate gradients for symmetric positive definite matrices, restarted
+/// from the true residual when the recurrence drifts below the tolerance alone. A matrix
 /// that is not SPD either breaks down (`pᵀAp ≤ 0`, a failed IC(0) pivot) or fails the final
 /// true-residual check; it never returns an unconverged `x` as a success.
 pub struct Pcg {
@@ -166,7 +152,7 @@ impl LinearSolver for Pcg {
         }
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
-        check_dims(a, b, x)?;
+        check_inputs(a, b, x)?;
         let n = a.nrows;
         x.iter_mut().for_each(|v| *v = 0.0);
         let nb = norm2(b);
@@ -189,42 +175,51 @@ impl LinearSolver for Pcg {
         let tol = self.params.rel_tol;
         let mut r = b.to_vec();
         let mut z = vec![0.0; n];
-        prec.apply(&r, &mut z);
-        let mut p = z.clone();
+        let mut p = vec![0.0; n];
         let mut q = vec![0.0; n];
-        let mut rz = dot(&r, &z);
         let mut it = 0;
-        let mut rel = 1.0;
-        while rel > tol && it < self.params.max_iters {
-            it += 1;
-            a.mul_vec(&p, &mut q);
-            let pq = dot(&p, &q);
-            if !(pq > 0.0) {
-                return Err(SolveError::Breakdown { iteration: it, reason: "pᵀAp ≤ 0: matrix not positive definite" });
+        loop {
+            // (Re)start from the current true residual r.
+            prec.apply(&r, &mut z);
+            p.copy_from_slice(&z);
+            let mut rz = dot(&r, &z);
+            let mut rel = norm2(&r) / nb;
+            while rel > tol && it < self.params.max_iters {
+                it += 1;
+                a.mul_vec(&p, &mut q);
+                let pq = dot(&p, &q);
+                if !(pq > 0.0) {
+                    return Err(SolveError::Breakdown { iteration: it, reason: "pᵀAp ≤ 0: matrix not positive definite" });
+                }
+                let alpha = rz / pq;
+                axpy(alpha, &p, x);
+                axpy(-alpha, &q, &mut r);
+                rel = norm2(&r) / nb;
+                if !rel.is_finite() {
+                    return Err(SolveError::NonFinite { iteration: it });
+                }
+                prec.apply(&r, &mut z);
+                let rz_new = dot(&r, &z);
+                let beta = rz_new / rz;
+                rz = rz_new;
+                for i in 0..n {
+                    p[i] = z[i] + beta * p[i];
+                }
             }
-            let alpha = rz / pq;
-            axpy(alpha, &p, x);
-            axpy(-alpha, &q, &mut r);
-            rel = norm2(&r) / nb;
-            if !rel.is_finite() {
+            let true_rel = a.rel_residual(x, b);
+            if !true_rel.is_finite() {
                 return Err(SolveError::NonFinite { iteration: it });
             }
-            prec.apply(&r, &mut z);
-            let rz_new = dot(&r, &z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            for i in 0..n {
-                p[i] = z[i] + beta * p[i];
+            if true_rel <= tol {
+                return Ok(SolveInfo { iterations: it, rel_residual: true_rel });
             }
-        }
-        let true_rel = a.rel_residual(x, b);
-        if !true_rel.is_finite() {
-            return Err(SolveError::NonFinite { iteration: it });
-        }
-        if true_rel <= tol {
-            Ok(SolveInfo { iterations: it, rel_residual: true_rel })
-        } else {
-            Err(SolveError::NoConvergence { iterations: it, rel_residual: true_rel, rel_tol: tol })
+            if it >= self.params.max_iters {
+                return Err(SolveError::NoConvergence { iterations: it, rel_residual: true_rel, rel_tol: tol });
+            }
+            a.mul_vec(x, &mut r);
+            for i in 0..n {
+                r[i] = b[i] - r[i];
+            }
         }
     }
 }

@@ -92,3 +92,14 @@ impl std::str::FromStr for SolverKind {
         })
     }
 }
+
+/// Shapes fit and the right-hand side is finite: the checks every solver starts with.
+pub(crate) fn check_inputs(a: &CsrMatrix, b: &[f64], x: &[f64]) -> Result<(), SolveError> {
+    if a.nrows != a.ncols || b.len() != a.nrows || x.len() != a.nrows {
+        return Err(SolveError::Dimension(format!("matrix {}x{}, rhs {}, x {}", a.nrows, a.ncols, b.len(), x.len())));
+    }
+    if !kernels::all_finite(b) || !kernels::all_finite(&a.vals) {
+        return Err(SolveError::NonFinite { iteration: 0 });
+    }
+    Ok(())
+}

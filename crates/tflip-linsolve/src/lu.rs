@@ -19,9 +19,7 @@ impl LinearSolver for SparseLu {
         "sparse-lu"
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
-        if a.nrows != a.ncols || b.len() != a.nrows || x.len() != a.nrows {
-            return Err(SolveError::Dimension(format!("matrix {}x{}, rhs {}", a.nrows, a.ncols, b.len())));
-        }
+        crate::check_inputs(a, b, x)?;
         let n = a.nrows;
         if n == 0 {
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });

@@ -1,0 +1,118 @@
+//! Every solver against the direct LU on the same systems, and the typed failures.
+mod common;
+use common::{box_classes, Rng};
+use tflip::grid::{GridDims, TensorField};
+use tflip::linsolve::{CsrMatrix, SolveError, SolverKind, SolverParams};
+use tflip::ops::{Method, OpContext};
+use tflip::projection::assemble;
+
+const REL_TOL: f64 = 1e-12;
+/// Cross-solver tier: two solutions with relative residual ≤ 1e-12 of systems with
+/// condition numbers ~1e3–1e5 differ by at most ~cond × 1e-12 relative.
+const AGREEMENT_TOL: f64 = 1e-6;
+
+fn system(method: Method, field: &TensorField, dims: GridDims) -> CsrMatrix {
+    let classes = box_classes(dims, 7);
+    assemble(method, &OpContext::new(&classes, field)).matrix
+}
+
+fn rhs(n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = Rng::new(seed);
+    (0..n).map(|_| rng.range(-1.0, 1.0)).collect()
+}
+
+fn rel_diff(x: &[f64], y: &[f64]) -> f64 {
+    let num = x.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+    num / y.iter().map(|b| b * b).sum::<f64>().sqrt()
+}
+
+fn check_against_lu(name: &str, a: &CsrMatrix, kinds: &[SolverKind]) {
+    let b = rhs(a.nrows, 17);
+    let mut x_lu = vec![0.0; a.nrows];
+    let lu = SolverKind::SparseLu.build(SolverParams::default()).solve(a, &b, &mut x_lu).unwrap();
+    assert!(lu.rel_residual <= 1e-12, "{name}: LU residual {:e}", lu.rel_residual);
+    for &k in kinds {
+        let s = k.build(SolverParams { rel_tol: REL_TOL, max_iters: 5000 });
+        let mut x = vec![0.0; a.nrows];
+        let info = s.solve(a, &b, &mut x).unwrap_or_else(|e| panic!("{name} {}: {e}", k.name()));
+        let d = rel_diff(&x, &x_lu);
+        assert!(info.rel_residual <= REL_TOL, "{name} {}: residual {:e}", k.name(), info.rel_residual);
+        assert!(d <= AGREEMENT_TOL, "{name} {}: differs from LU by {d:e}", k.name());
+    }
+}
+
+#[test]
+fn iterative_solvers_agree_with_lu() {
+    let dims = GridDims::new([9, 9, 9], 1.0);
+    let mut rng = Rng::new(2);
+    let rotated = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
+    let aligned = TensorField::from_fn(dims, |_| rng.diagonal(0.01, 6.0));
+    // Unsymmetric systems: BiCGSTAB only.
+    check_against_lu("face-edge rotated", &system(Method::FaceEdge, &rotated, dims), &[SolverKind::BicgstabIlu0]);
+    check_against_lu("face axis-aligned", &system(Method::FACE, &aligned, dims), &[SolverKind::BicgstabIlu0]);
+    // Symmetric positive definite systems: all of them.
+    let all = [SolverKind::BicgstabIlu0, SolverKind::PcgIc0, SolverKind::PcgJacobi];
+    check_against_lu("face-edge axis-aligned", &system(Method::FaceEdge, &aligned, dims), &all);
+    check_against_lu("faces-only axis-aligned", &system(Method::FacesOnly, &aligned, dims), &all);
+    check_against_lu("isotropic", &system(Method::Isotropic, &rotated, dims), &all);
+}
+
+#[test]
+fn too_few_iterations_is_no_convergence() {
+    let dims = GridDims::new([10, 10, 10], 1.0);
+    let a = system(Method::FaceEdge, &TensorField::identity(dims), dims);
+    let b = rhs(a.nrows, 5);
+    for k in [SolverKind::BicgstabIlu0, SolverKind::PcgIc0, SolverKind::PcgJacobi] {
+        let mut x = vec![0.0; a.nrows];
+        match k.build(SolverParams { rel_tol: 1e-12, max_iters: 2 }).solve(&a, &b, &mut x) {
+            Err(SolveError::NoConvergence { iterations, rel_residual, .. }) => {
+                assert_eq!(iterations, 2, "{}", k.name());
+                assert!(rel_residual > 1e-12);
+            }
+            other => panic!("{}: expected NoConvergence, got {other:?}", k.name()),
+        }
+    }
+}
+
+/// PCG on a non-SPD system must not return success unless its true residual is reached.
+#[test]
+fn pcg_on_an_indefinite_system_fails_loudly() {
+    let dims = GridDims::new([9, 9, 9], 1.0);
+    let r = std::f64::consts::FRAC_1_SQRT_2;
+    let t = common::eig([1.0, 0.01, 0.01], [r, r, 0.0], [0.0, 0.0, 1.0]);
+    let a = system(Method::FACE, &TensorField::uniform(dims, t), dims);
+    let b = rhs(a.nrows, 3);
+    for k in [SolverKind::PcgIc0, SolverKind::PcgJacobi] {
+        let mut x = vec![0.0; a.nrows];
+        let out = k.build(SolverParams { rel_tol: 1e-10, max_iters: 3000 }).solve(&a, &b, &mut x);
+        match out {
+            Err(_) => {}
+            Ok(info) => assert!(a.rel_residual(&x, &b) <= 1e-10, "{}: Ok with residual {:e}", k.name(), info.rel_residual),
+        }
+    }
+}
+
+#[test]
+fn non_finite_input_is_reported() {
+    let dims = GridDims::new([6, 6, 6], 1.0);
+    let a = system(Method::FaceEdge, &TensorField::identity(dims), dims);
+    let mut b = rhs(a.nrows, 1);
+    b[3] = f64::NAN;
+    for k in SolverKind::ALL {
+        let mut x = vec![0.0; a.nrows];
+        let out = k.build(SolverParams::default()).solve(&a, &b, &mut x);
+        assert!(matches!(out, Err(SolveError::NonFinite { .. })), "{}: got {out:?}", k.name());
+    }
+}
+
+#[test]
+fn dimension_mismatch_is_reported() {
+    let dims = GridDims::new([5, 5, 5], 1.0);
+    let a = system(Method::FaceEdge, &TensorField::identity(dims), dims);
+    let b = vec![1.0; a.nrows + 1];
+    for k in SolverKind::ALL {
+        let mut x = vec![0.0; a.nrows];
+        let out = k.build(SolverParams::default()).solve(&a, &b, &mut x);
+        assert!(matches!(out, Err(SolveError::Dimension(_))), "{}: got {out:?}", k.name());
+    }
+}
