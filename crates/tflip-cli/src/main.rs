@@ -1,1 +1,37 @@
-fn main() {}
+//! `tflip`: the command line of the anisotropic FLIP solver and verification harness.
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod bench;
+mod fields;
+mod mask_cmd;
+
+#[derive(Parser)]
+#[command(name = "tflip", version, about = "Anisotropic tensor-field-driven FLIP: projections and verification")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the 27-weight T-Laplacian mask of the centre of a 3x3x3 block (Figure 5).
+    Mask(mask_cmd::MaskArgs),
+    /// Time assembly and solve of each method × solver on all-fluid boxes.
+    BenchProjection(bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let out = match cli.command {
+        Command::Mask(a) => mask_cmd::run(a),
+        Command::BenchProjection(a) => bench::run(a),
+    };
+    match out {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tflip: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

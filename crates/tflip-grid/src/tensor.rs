@@ -192,3 +192,60 @@ impl TensorField {
         self.tensors.iter().all(Tensor::is_identity)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_invalid_tensors() {
+        let mut m = Matrix3::identity();
+        m[(0, 1)] = 0.5;
+        assert!(matches!(Tensor::from_matrix(m), Err(TensorError::NotSymmetric { .. })));
+        let m = Matrix3::from_diagonal(&Vector3::new(1.0, -0.1, 1.0));
+        assert!(matches!(Tensor::from_matrix(m), Err(TensorError::NotPositiveDefinite { .. })));
+        let m = Matrix3::from_diagonal(&Vector3::new(1.0, 0.0, 1.0));
+        assert!(matches!(Tensor::from_matrix(m), Err(TensorError::NotPositiveDefinite { .. })));
+        let mut m = Matrix3::identity();
+        m[(2, 2)] = f64::NAN;
+        assert_eq!(Tensor::from_matrix(m), Err(TensorError::NonFinite));
+        let e = Tensor::from_eigen([1.0, 1.0, 1.0], Vector3::x(), Vector3::new(0.1, 1.0, 0.0));
+        assert!(matches!(e, Err(TensorError::NonOrthonormalEigenvectors { .. })));
+        let e = Tensor::from_eigen([1.0, 0.0, 1.0], Vector3::x(), Vector3::y());
+        assert!(matches!(e, Err(TensorError::NonPositiveEigenvalue { index: 1, .. })));
+        let e = Tensor::from_eigen([1.0, 1.0, f64::INFINITY], Vector3::x(), Vector3::y());
+        assert!(matches!(e, Err(TensorError::NonPositiveEigenvalue { index: 2, .. })));
+        // The error names what is wrong.
+        let msg = Tensor::from_matrix(Matrix3::from_diagonal(&Vector3::new(1.0, -2.0, 1.0))).unwrap_err().to_string();
+        assert!(msg.contains("not positive definite") && msg.contains("-2"), "{msg}");
+    }
+
+    #[test]
+    fn eigen_construction_recomposes_and_westin_sums_to_one() {
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let t = Tensor::from_eigen([1.0, 0.1, 0.1], Vector3::new(s, s, 0.0), Vector3::new(-s, s, 0.0)).unwrap();
+        let m = t.matrix();
+        assert!((m[(0, 0)] - 0.55).abs() < 1e-15 && (m[(0, 1)] - 0.45).abs() < 1e-15 && (m[(2, 2)] - 0.1).abs() < 1e-15);
+        let l = t.eigenvalues_desc();
+        assert!((l[0] - 1.0).abs() < 1e-14 && (l[2] - 0.1).abs() < 1e-14);
+        let w = t.westin();
+        assert!((w.linear + w.planar + w.spherical - 1.0).abs() < 1e-14);
+        assert!((w.linear - 0.9 / 1.2).abs() < 1e-14 && w.planar.abs() < 1e-14);
+        let p = Tensor::from_eigen([1.0, 1.0, 0.1], Vector3::x(), Vector3::y()).unwrap().westin();
+        assert!((p.planar - 1.8 / 2.1).abs() < 1e-14 && p.linear.abs() < 1e-14);
+        let i = Tensor::IDENTITY.westin();
+        assert!((i.spherical - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn solid_cells_and_outside_carry_identity() {
+        let dims = GridDims::new([3, 3, 3], 1.0);
+        let t = Tensor::isotropic(6.0).unwrap();
+        let field = TensorField::uniform(dims, t);
+        let mut classes = CellClasses::filled(dims, CellClass::Fluid);
+        classes.set([1, 1, 1], CellClass::Solid);
+        assert_eq!(field.effective(&classes, [1, 1, 1]), &Matrix3::identity());
+        assert_eq!(field.effective(&classes, [0, 1, 1]), t.matrix());
+        assert_eq!(field.effective(&classes, [-1, 1, 1]), &Matrix3::identity());
+    }
+}

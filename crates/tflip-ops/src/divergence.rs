@@ -3,8 +3,15 @@
 //! Six-point methods: `(1/h) Σ_faces u·n`. Face + edge: `(1/3h) Σ_faces u·n +
 //! (1/(3h√2)) Σ_edges u·n` with edge normals `(±1, ±1)/√2`, i.e. each stored edge component
 //! enters with weight `±1/(6h)`.
+//!
+//! Solid cut (docs/deviations.md D4): an edge component's term is left out of cell `c`'s
+//! divergence when the cell across the edge from `c` along that component is solid — that
+//! part of the corner is a wall. Applied with the gradient rule that drops differences
+//! across solid faces, this makes the divergence the negative adjoint of the T-gradient, so
+//! the face + edge matrix stays symmetric for axis-aligned tensors next to walls. When both
+//! pairs of an edge component are cut it is exactly the Neumann edge of eqs. 4.10–4.11.
 use crate::method::Method;
-use crate::point::{cell_edges, cell_faces, Point};
+use crate::point::{cell_edges, cell_faces, OpContext, Point};
 use tflip_grid::{Axis, Cell, StaggeredVelocity};
 
 /// One surface term: `coef × (stored component comp at point)`.
@@ -14,25 +21,40 @@ pub struct SurfaceTerm {
     pub comp: Axis,
     /// Quadrature weight × outward normal component, 1/m.
     pub coef: f64,
+    /// For edge terms, the cell across the edge from the centre along `comp`.
+    pub partner: Option<Cell>,
+}
+
+impl SurfaceTerm {
+    /// False when the term is cut by a solid partner cell (see the module doc).
+    #[inline]
+    pub fn active(&self, ctx: &OpContext) -> bool {
+        self.partner.map_or(true, |p| !ctx.solid(p))
+    }
 }
 
 /// The surface terms of a cell's divergence: 6 for six-point methods, 6 + 24 for face + edge.
 pub fn surface_terms(method: Method, h: f64, c: Cell) -> ([SurfaceTerm; 30], usize) {
-    let dummy = SurfaceTerm { point: Point::Face { axis: Axis::X, at: c }, comp: Axis::X, coef: 0.0 };
+    let dummy = SurfaceTerm { point: Point::Face { axis: Axis::X, at: c }, comp: Axis::X, coef: 0.0, partner: None };
     let mut out = [dummy; 30];
     let face_w = if method.uses_edges() { 1.0 / (3.0 * h) } else { 1.0 / h };
     let mut n = 0;
     for (point, sign) in cell_faces(c) {
         let Point::Face { axis, .. } = point else { unreachable!() };
-        out[n] = SurfaceTerm { point, comp: axis, coef: sign * face_w };
+        out[n] = SurfaceTerm { point, comp: axis, coef: sign * face_w, partner: None };
         n += 1;
     }
     if method.uses_edges() {
         let edge_w = 1.0 / (6.0 * h);
         for (point, signs) in cell_edges(c) {
             let ([a, b], _) = point.components();
-            out[n] = SurfaceTerm { point, comp: a, coef: signs[0] * edge_w };
-            out[n + 1] = SurfaceTerm { point, comp: b, coef: signs[1] * edge_w };
+            let across = |ax: Axis, sign: f64| {
+                let mut p = c;
+                p[ax.index()] += sign as i64;
+                Some(p)
+            };
+            out[n] = SurfaceTerm { point, comp: a, coef: signs[0] * edge_w, partner: across(a, signs[0]) };
+            out[n + 1] = SurfaceTerm { point, comp: b, coef: signs[1] * edge_w, partner: across(b, signs[1]) };
             n += 2;
         }
     }
@@ -40,7 +62,7 @@ pub fn surface_terms(method: Method, h: f64, c: Cell) -> ([SurfaceTerm; 30], usi
 }
 
 /// Divergence at cell `c` (1/s).
-pub fn divergence(method: Method, vel: &StaggeredVelocity, c: Cell) -> f64 {
+pub fn divergence(method: Method, ctx: &OpContext, vel: &StaggeredVelocity, c: Cell) -> f64 {
     let (terms, n) = surface_terms(method, vel.faces.dims.h, c);
-    terms[..n].iter().map(|t| t.coef * t.point.value(vel, t.comp)).sum()
+    terms[..n].iter().filter(|t| t.active(ctx)).map(|t| t.coef * t.point.value(vel, t.comp)).sum()
 }

@@ -21,71 +21,90 @@ use tflip_grid::{offset, Axis, Cell};
 
 /// `w (q(plus) − q(minus))` for adjacent cells, or nothing if either is solid.
 #[inline]
-fn diff(f: &mut LinForm, ctx: &OpContext, plus: Cell, minus: Cell, w: f64) {
+fn diff(emit: &mut impl FnMut(Cell, f64), ctx: &OpContext, plus: Cell, minus: Cell, w: f64) {
     if !ctx.solid(plus) && !ctx.solid(minus) {
-        f.push(plus, w);
-        f.push(minus, -w);
+        emit(plus, w);
+        emit(minus, -w);
     }
 }
 
 /// `w (q(mid + e) − q(mid − e))` as two adjacent differences through `mid`.
 #[inline]
-fn central(f: &mut LinForm, ctx: &OpContext, mid: Cell, axis: Axis, w: f64) {
+fn central(emit: &mut impl FnMut(Cell, f64), ctx: &OpContext, mid: Cell, axis: Axis, w: f64) {
     let e = axis.unit();
     let up = offset(mid, e);
     let down = offset(mid, [-e[0], -e[1], -e[2]]);
-    diff(f, ctx, up, mid, w);
-    diff(f, ctx, mid, down, w);
+    diff(emit, ctx, up, mid, w);
+    diff(emit, ctx, mid, down, w);
 }
 
-/// The plain (untensored) gradient at a point: one linear form per axis, 1/m.
-pub fn raw_gradient(method: Method, ctx: &OpContext, point: &Point) -> [LinForm; 3] {
+/// Component `d` of the plain (untensored) gradient at a point, 1/m: calls `emit(cell, w)`
+/// for each term of `Σ w q(cell)`. This is the single definition every gradient, matrix row
+/// and velocity update is built from.
+pub fn raw_gradient_each(method: Method, ctx: &OpContext, point: &Point, d: Axis, emit: &mut impl FnMut(Cell, f64)) {
     let h = ctx.dims.h;
-    let mut g = [LinForm::new(); 3];
     match *point {
-        Point::Face { axis, at } => {
+        Point::Face { axis, .. } => {
             let (cells, _) = point.incident();
             let (lo, hi) = (cells[0], cells[1]);
-            diff(&mut g[axis.index()], ctx, hi, lo, 1.0 / h);
+            if d == axis {
+                diff(emit, ctx, hi, lo, 1.0 / h);
+                return;
+            }
             let tw = match method {
-                Method::Isotropic => return g,
+                Method::Isotropic => return,
                 Method::Face(r) if r.tangential == TangentialAverage::HalfSum => 1.0 / (2.0 * h),
                 _ => 1.0 / (4.0 * h),
             };
-            let _ = at;
-            let (b, c) = axis.others();
-            for t in [b, c] {
-                central(&mut g[t.index()], ctx, hi, t, tw);
-                central(&mut g[t.index()], ctx, lo, t, tw);
-            }
+            central(emit, ctx, hi, d, tw);
+            central(emit, ctx, lo, d, tw);
         }
         Point::Edge { along, .. } => {
             assert!(method.uses_edges(), "{method} has no edge points");
             let (a, b) = along.others();
             let ([c00, c10, c01, c11], _) = point.incident();
             let w = 1.0 / (2.0 * h);
-            diff(&mut g[a.index()], ctx, c10, c00, w);
-            diff(&mut g[a.index()], ctx, c11, c01, w);
-            diff(&mut g[b.index()], ctx, c01, c00, w);
-            diff(&mut g[b.index()], ctx, c11, c10, w);
-            for x in [c00, c10, c01, c11] {
-                central(&mut g[along.index()], ctx, x, along, 1.0 / (8.0 * h));
+            if d == a {
+                diff(emit, ctx, c10, c00, w);
+                diff(emit, ctx, c11, c01, w);
+            } else if d == b {
+                diff(emit, ctx, c01, c00, w);
+                diff(emit, ctx, c11, c10, w);
+            } else {
+                for x in [c00, c10, c01, c11] {
+                    central(emit, ctx, x, along, 1.0 / (8.0 * h));
+                }
             }
         }
     }
-    g
 }
 
-/// Component `comp` of the T-gradient `T_m ∇q` at a point, as a linear form (1/m).
-pub fn t_gradient(method: Method, ctx: &OpContext, point: &Point, comp: Axis) -> LinForm {
-    let g = raw_gradient(method, ctx, point);
+/// Component `comp` of the T-gradient `T_m ∇q` at a point (1/m), term by term.
+pub fn t_gradient_each(method: Method, ctx: &OpContext, point: &Point, comp: Axis, emit: &mut impl FnMut(Cell, f64)) {
     if method == Method::Isotropic {
-        return g[comp.index()];
+        return raw_gradient_each(method, ctx, point, comp, emit);
     }
     let t = point.tensor(ctx);
-    let mut out = LinForm::new();
-    for d in 0..3 {
-        out.add_scaled(&g[d], t[(comp.index(), d)]);
+    for d in Axis::ALL {
+        let tcd = t[(comp.index(), d.index())];
+        if tcd != 0.0 {
+            raw_gradient_each(method, ctx, point, d, &mut |c, w| emit(c, tcd * w));
+        }
     }
-    out
+}
+
+/// The plain gradient at a point as three linear forms (for inspection and tests).
+pub fn raw_gradient(method: Method, ctx: &OpContext, point: &Point) -> [LinForm; 3] {
+    Axis::ALL.map(|d| {
+        let mut f = LinForm::new();
+        raw_gradient_each(method, ctx, point, d, &mut |c, w| f.push(c, w));
+        f
+    })
+}
+
+/// Component `comp` of the T-gradient at a point, as a linear form.
+pub fn t_gradient(method: Method, ctx: &OpContext, point: &Point, comp: Axis) -> LinForm {
+    let mut f = LinForm::new();
+    t_gradient_each(method, ctx, point, comp, &mut |c, w| f.push(c, w));
+    f
 }

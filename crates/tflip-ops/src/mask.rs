@@ -8,7 +8,7 @@
 //! thesis's unit pulses (eq. 4.7) extract, since every operator is linear. The face method's
 //! mask is the Φ-mapped 36-face pulse mask of chapter 3.
 use crate::divergence::surface_terms;
-use crate::gradient::t_gradient;
+use crate::gradient::t_gradient_each;
 use crate::method::{MaskScale, Method};
 use crate::point::{ComponentStatus, OpContext};
 use tflip_grid::{offset, Axis, Cell, CellClass};
@@ -44,13 +44,13 @@ fn composed_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
     let mut m = [0.0; 27];
     let (terms, n) = surface_terms(method, ctx.dims.h, c);
     for t in &terms[..n] {
-        if t.point.status(ctx, t.comp) != ComponentStatus::Free {
+        if !t.active(ctx) || t.point.status(ctx, t.comp) != ComponentStatus::Free {
             continue;
         }
-        for (cell, w) in t_gradient(method, ctx, &t.point, t.comp).iter() {
-            let off = [cell[0] - c[0], cell[1] - c[1], cell[2] - c[2]];
-            m[local_index(off)] += t.coef * w;
-        }
+        let coef = t.coef;
+        t_gradient_each(method, ctx, &t.point, t.comp, &mut |cell, w| {
+            m[local_index([cell[0] - c[0], cell[1] - c[1], cell[2] - c[2]])] += coef * w;
+        });
     }
     m
 }

@@ -5,6 +5,18 @@ use tflip_linsolve::CsrMatrix;
 use tflip_ops::mask::{cell_mask, fold_boundary, local_offset};
 use tflip_ops::{Method, OpContext};
 
+/// Mask indices ordered by increasing linear cell index of the offset (x fastest).
+const BY_CELL_INDEX: [usize; 27] = {
+    let mut out = [0; 27];
+    let mut n = 0;
+    while n < 27 {
+        let (di, dj, dk) = (n % 3, (n / 3) % 3, n / 9);
+        out[n] = di * 9 + dj * 3 + dk;
+        n += 1;
+    }
+    out
+};
+
 /// The assembled system and the numbering of its unknowns.
 #[derive(Clone, Debug)]
 pub struct TPoissonSystem {
@@ -35,22 +47,32 @@ pub fn assemble(method: Method, ctx: &OpContext) -> TPoissonSystem {
     for (u, &c) in unknown_cell.iter().enumerate() {
         cell_unknown[c] = u;
     }
-    let rows: Vec<Vec<(usize, f64)>> = unknown_cell
+    let masks: Vec<[f64; 27]> = unknown_cell
         .par_iter()
         .map(|&ci| {
             let c = dims.cell(ci);
-            let m = fold_boundary(&cell_mask(method, ctx, c), ctx, c);
-            let mut row = Vec::with_capacity(27);
-            for (i, w) in m.iter().enumerate() {
-                if *w != 0.0 {
-                    let nb = offset(c, local_offset(i));
-                    // Only fluid neighbours (and the centre) survive fold_boundary.
-                    row.push((cell_unknown[dims.index(nb)], -w));
-                }
-            }
-            row
+            fold_boundary(&cell_mask(method, ctx, c), ctx, c)
         })
         .collect();
-    let matrix = CsrMatrix::from_rows(unknown_cell.len(), rows);
+    let n = unknown_cell.len();
+    let mut row_ptr = Vec::with_capacity(n + 1);
+    let mut col_idx = Vec::with_capacity(19 * n);
+    let mut vals = Vec::with_capacity(19 * n);
+    row_ptr.push(0);
+    for (&ci, m) in unknown_cell.iter().zip(&masks) {
+        let c = dims.cell(ci);
+        // Visit offsets with dk slowest and di fastest: increasing cell (and unknown) index.
+        for &i in &BY_CELL_INDEX {
+            let w = &m[i];
+            if *w != 0.0 {
+                // Only fluid neighbours (and the centre) survive fold_boundary.
+                col_idx.push(cell_unknown[dims.index(offset(c, local_offset(i)))]);
+                vals.push(-w);
+            }
+        }
+        row_ptr.push(col_idx.len());
+    }
+    let matrix = CsrMatrix { nrows: n, ncols: n, row_ptr, col_idx, vals };
+    debug_assert!((0..n).all(|r| matrix.row(r).0.windows(2).all(|w| w[0] < w[1])));
     TPoissonSystem { matrix, unknown_cell, cell_unknown }
 }

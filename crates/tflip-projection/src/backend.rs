@@ -6,7 +6,7 @@ use std::fmt;
 use std::time::Instant;
 use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
-use tflip_ops::gradient::t_gradient;
+use tflip_ops::gradient::t_gradient_each;
 use tflip_ops::{ComponentStatus, Method, OpContext};
 
 /// Physical parameters of one projection.
@@ -132,7 +132,9 @@ impl StencilProjection {
         };
         for_each_component(method, ctx, vel, |st, u, (point, comp)| {
             if st == ComponentStatus::Free {
-                *u -= t_gradient(method, ctx, &point, comp).eval(p_at);
+                let mut g = 0.0;
+                t_gradient_each(method, ctx, &point, comp, &mut |c, w| g += w * p_at(c));
+                *u -= g;
             }
         });
     }

@@ -27,7 +27,7 @@ pub fn divergence_field(method: Method, ctx: &OpContext, vel: &StaggeredVelocity
     (0..dims.num_cells())
         .into_par_iter()
         .filter(|&i| ctx.classes.classes[i] == CellClass::Fluid)
-        .map(|i| divergence(method, vel, dims.cell(i)))
+        .map(|i| divergence(method, ctx, vel, dims.cell(i)))
         .collect()
 }
 
