@@ -106,7 +106,7 @@ fn discrete_t_gradient_projects_to_zero() {
     for (name, field) in hard_fields(dims, 41).into_iter().take(4) {
         for method in [Method::FaceEdge, Method::FacesOnly] {
             let ctx = OpContext::new(&classes, &field);
-            let phi: Vec<f64> = (0..dims.num_cells()).map(|i| ((i * 37 % 101) as f64 / 50.0 - 1.0)).collect();
+            let phi: Vec<f64> = (0..dims.num_cells()).map(|i| (i * 37 % 101) as f64 / 50.0 - 1.0).collect();
             let mut vel = StaggeredVelocity::zeros(dims, method.uses_edges());
             // vel = 0 − ∇_T(−φ) = ∇_T φ on free components.
             let neg: Vec<f64> = phi.iter().map(|v| -v).collect();

@@ -47,3 +47,26 @@ fn face_method_symmetry_matches_the_thesis() {
     let asym = assemble(Method::FACE, &OpContext::new(&classes, &gamma)).matrix.asymmetry();
     assert!(asym <= SYMMETRY_TOL, "T = 2.5 I: face method asymmetry {asym:e}");
 }
+
+/// Finding: a *uniform* rotated tensor still gives a symmetric matrix in a box with flat
+/// walls and a free surface (the stencil is translation invariant and centrally symmetric,
+/// and flat Neumann walls keep it so); an obstacle cell breaks the symmetry through the
+/// off-diagonal tensor terms. The thesis's "symmetric if axis-aligned" is sufficient, not
+/// necessary.
+#[test]
+fn uniform_rotated_tensor_symmetry_depends_on_the_boundary() {
+    let dims = GridDims::new([8, 8, 8], 1.0);
+    let field = TensorField::uniform(dims, Rng::new(13).spd(0.1, 3.0));
+    let mut flat = tflip::grid::CellClasses::closed_box(dims, tflip::grid::CellClass::Fluid);
+    for i in 1..7 {
+        for j in 1..7 {
+            flat.set([i, j, 6], tflip::grid::CellClass::Empty);
+        }
+    }
+    let asym = assemble(Method::FaceEdge, &OpContext::new(&flat, &field)).matrix.asymmetry();
+    assert!(asym <= SYMMETRY_TOL, "uniform rotated, flat walls: asymmetry {asym:e}");
+    let mut obstacle = flat.clone();
+    obstacle.set([3, 3, 3], tflip::grid::CellClass::Solid);
+    let asym = assemble(Method::FaceEdge, &OpContext::new(&obstacle, &field)).matrix.asymmetry();
+    assert!(asym > 1e-6, "uniform rotated with an obstacle: asymmetry {asym:e}");
+}

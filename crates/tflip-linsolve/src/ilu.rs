@@ -3,11 +3,23 @@ use crate::csr::CsrMatrix;
 use crate::error::SolveError;
 
 /// ILU(0): `A ≈ L U` with `L` unit lower and `U` upper triangular on the pattern of `A`
-/// (IKJ elimination), stored in one CSR array.
+/// (IKJ elimination in f64).
+///
+/// The factors are stored compactly for the triangular solves, which are serial and
+/// memory-bound: u32 column indices, f32 off-diagonal values, f64 inverse pivots. The
+/// preconditioner only has to approximate `A⁻¹`; the Krylov solver works with the exact
+/// f64 matrix and checks the true residual, so this changes iteration counts at most, never
+/// the accuracy of an accepted solution.
 #[derive(Clone, Debug)]
 pub struct Ilu0 {
-    lu: CsrMatrix,
-    diag: Vec<usize>,
+    n: usize,
+    /// Strictly lower part of each row, then strictly upper part.
+    row_ptr: Vec<u32>,
+    /// Position where the upper part of each row starts.
+    upper_start: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f32>,
+    inv_diag: Vec<f64>,
 }
 
 impl Ilu0 {
@@ -44,25 +56,45 @@ impl Ilu0 {
                 return Err(SolveError::Factorization(format!("ILU(0) pivot {d} in row {i}")));
             }
         }
-        Ok(Ilu0 { lu, diag })
+        if lu.nnz() >= u32::MAX as usize {
+            return Err(SolveError::Dimension("ILU(0): more than 2³² non-zeros".into()));
+        }
+        let mut row_ptr = Vec::with_capacity(n + 1);
+        let mut upper_start = Vec::with_capacity(n);
+        let mut cols = Vec::with_capacity(lu.nnz() - n);
+        let mut vals = Vec::with_capacity(lu.nnz() - n);
+        let mut inv_diag = Vec::with_capacity(n);
+        row_ptr.push(0);
+        for i in 0..n {
+            for p in lu.row_ptr[i]..lu.row_ptr[i + 1] {
+                if p == diag[i] {
+                    upper_start.push(cols.len() as u32);
+                    inv_diag.push(1.0 / lu.vals[p]);
+                } else {
+                    cols.push(lu.col_idx[p] as u32);
+                    vals.push(lu.vals[p] as f32);
+                }
+            }
+            row_ptr.push(cols.len() as u32);
+        }
+        Ok(Ilu0 { n, row_ptr, upper_start, cols, vals, inv_diag })
     }
 
     /// `x ← U⁻¹ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
-        let n = self.lu.nrows;
-        for i in 0..n {
+        for i in 0..self.n {
             let mut s = x[i];
-            for p in self.lu.row_ptr[i]..self.diag[i] {
-                s -= self.lu.vals[p] * x[self.lu.col_idx[p]];
+            for p in self.row_ptr[i] as usize..self.upper_start[i] as usize {
+                s -= self.vals[p] as f64 * x[self.cols[p] as usize];
             }
             x[i] = s;
         }
-        for i in (0..n).rev() {
+        for i in (0..self.n).rev() {
             let mut s = x[i];
-            for p in self.diag[i] + 1..self.lu.row_ptr[i + 1] {
-                s -= self.lu.vals[p] * x[self.lu.col_idx[p]];
+            for p in self.upper_start[i] as usize..self.row_ptr[i + 1] as usize {
+                s -= self.vals[p] as f64 * x[self.cols[p] as usize];
             }
-            x[i] = s / self.lu.vals[self.diag[i]];
+            x[i] = s * self.inv_diag[i];
         }
     }
 }

@@ -28,3 +28,12 @@ pub fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 pub fn all_finite(x: &[f64]) -> bool {
     x.par_chunks(CHUNK).all(|c| c.iter().all(|v| v.is_finite()))
 }
+
+/// `out_i ← f(out_i, a_i, b_i)` elementwise, in parallel (elementwise: deterministic).
+pub fn zip3(out: &mut [f64], a: &[f64], b: &[f64], f: impl Fn(f64, f64, f64) -> f64 + Sync) {
+    out.par_chunks_mut(CHUNK).zip(a.par_chunks(CHUNK)).zip(b.par_chunks(CHUNK)).for_each(|((o, a), b)| {
+        for i in 0..o.len() {
+            o[i] = f(o[i], a[i], b[i]);
+        }
+    });
+}

@@ -2,7 +2,7 @@
 use crate::csr::CsrMatrix;
 use crate::error::{SolveError, SolveInfo};
 use crate::ilu::{Ic0, Ilu0};
-use crate::kernels::{all_finite, axpy, dot, norm2};
+use crate::kernels::{all_finite, axpy, dot, norm2, zip3};
 use crate::check_inputs;
 use crate::{LinearSolver, SolverParams};
 
@@ -48,9 +48,7 @@ impl LinearSolver for Bicgstab {
                 }
                 let beta = (rho_new / rho) * (alpha / omega);
                 rho = rho_new;
-                for i in 0..n {
-                    p[i] = r[i] + beta * (p[i] - omega * v[i]);
-                }
+                zip3(&mut p, &r, &v, |p, r, v| r + beta * (p - omega * v));
                 y.copy_from_slice(&p);
                 m.apply(&mut y);
                 a.mul_vec(&y, &mut v);
@@ -59,9 +57,7 @@ impl LinearSolver for Bicgstab {
                     return Err(SolveError::Breakdown { iteration: it, reason: "(r̂, A M⁻¹ p) = 0" });
                 }
                 alpha = rho / rv;
-                for i in 0..n {
-                    s[i] = r[i] - alpha * v[i];
-                }
+                zip3(&mut s, &r, &v, |_, r, v| r - alpha * v);
                 axpy(alpha, &y, x);
                 let ns = norm2(&s);
                 if ns / nb <= tol {
@@ -80,9 +76,7 @@ impl LinearSolver for Bicgstab {
                     return Err(SolveError::Breakdown { iteration: it, reason: "omega = 0" });
                 }
                 axpy(omega, &z, x);
-                for i in 0..n {
-                    r[i] = s[i] - omega * t[i];
-                }
+                zip3(&mut r, &s, &t, |_, s, t| s - omega * t);
                 rel = norm2(&r) / nb;
                 if !rel.is_finite() {
                     return Err(SolveError::NonFinite { iteration: it });
@@ -202,9 +196,7 @@ impl LinearSolver for Pcg {
                 let rz_new = dot(&r, &z);
                 let beta = rz_new / rz;
                 rz = rz_new;
-                for i in 0..n {
-                    p[i] = z[i] + beta * p[i];
-                }
+                zip3(&mut p, &z, &z, |p, z, _| z + beta * p);
             }
             let true_rel = a.rel_residual(x, b);
             if !true_rel.is_finite() {

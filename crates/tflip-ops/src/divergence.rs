@@ -11,7 +11,7 @@
 //! the face + edge matrix stays symmetric for axis-aligned tensors next to walls. When both
 //! pairs of an edge component are cut it is exactly the Neumann edge of eqs. 4.10–4.11.
 use crate::method::Method;
-use crate::point::{cell_edges, cell_faces, OpContext, Point};
+use crate::point::{cell_edges, cell_faces, CellView, OpContext, Point};
 use tflip_grid::{Axis, Cell, StaggeredVelocity};
 
 /// One surface term: `coef × (stored component comp at point)`.
@@ -28,7 +28,7 @@ pub struct SurfaceTerm {
 impl SurfaceTerm {
     /// False when the term is cut by a solid partner cell (see the module doc).
     #[inline]
-    pub fn active(&self, ctx: &OpContext) -> bool {
+    pub fn active(&self, ctx: &impl CellView) -> bool {
         self.partner.map_or(true, |p| !ctx.solid(p))
     }
 }

@@ -16,12 +16,12 @@
 //! are handled by [`crate::ComponentStatus`]. See docs/deviations.md (D4).
 use crate::linform::LinForm;
 use crate::method::{Method, TangentialAverage};
-use crate::point::{OpContext, Point};
+use crate::point::{CellView, Point};
 use tflip_grid::{offset, Axis, Cell};
 
 /// `w (q(plus) − q(minus))` for adjacent cells, or nothing if either is solid.
 #[inline]
-fn diff(emit: &mut impl FnMut(Cell, f64), ctx: &OpContext, plus: Cell, minus: Cell, w: f64) {
+fn diff(emit: &mut impl FnMut(Cell, f64), ctx: &impl CellView, plus: Cell, minus: Cell, w: f64) {
     if !ctx.solid(plus) && !ctx.solid(minus) {
         emit(plus, w);
         emit(minus, -w);
@@ -30,7 +30,7 @@ fn diff(emit: &mut impl FnMut(Cell, f64), ctx: &OpContext, plus: Cell, minus: Ce
 
 /// `w (q(mid + e) − q(mid − e))` as two adjacent differences through `mid`.
 #[inline]
-fn central(emit: &mut impl FnMut(Cell, f64), ctx: &OpContext, mid: Cell, axis: Axis, w: f64) {
+fn central(emit: &mut impl FnMut(Cell, f64), ctx: &impl CellView, mid: Cell, axis: Axis, w: f64) {
     let e = axis.unit();
     let up = offset(mid, e);
     let down = offset(mid, [-e[0], -e[1], -e[2]]);
@@ -41,8 +41,8 @@ fn central(emit: &mut impl FnMut(Cell, f64), ctx: &OpContext, mid: Cell, axis: A
 /// Component `d` of the plain (untensored) gradient at a point, 1/m: calls `emit(cell, w)`
 /// for each term of `Σ w q(cell)`. This is the single definition every gradient, matrix row
 /// and velocity update is built from.
-pub fn raw_gradient_each(method: Method, ctx: &OpContext, point: &Point, d: Axis, emit: &mut impl FnMut(Cell, f64)) {
-    let h = ctx.dims.h;
+pub fn raw_gradient_each(method: Method, ctx: &impl CellView, point: &Point, d: Axis, emit: &mut impl FnMut(Cell, f64)) {
+    let h = ctx.h();
     match *point {
         Point::Face { axis, .. } => {
             let (cells, _) = point.incident();
@@ -80,7 +80,7 @@ pub fn raw_gradient_each(method: Method, ctx: &OpContext, point: &Point, d: Axis
 }
 
 /// Component `comp` of the T-gradient `T_m ∇q` at a point (1/m), term by term.
-pub fn t_gradient_each(method: Method, ctx: &OpContext, point: &Point, comp: Axis, emit: &mut impl FnMut(Cell, f64)) {
+pub fn t_gradient_each(method: Method, ctx: &impl CellView, point: &Point, comp: Axis, emit: &mut impl FnMut(Cell, f64)) {
     if method == Method::Isotropic {
         return raw_gradient_each(method, ctx, point, comp, emit);
     }
@@ -94,7 +94,7 @@ pub fn t_gradient_each(method: Method, ctx: &OpContext, point: &Point, comp: Axi
 }
 
 /// The plain gradient at a point as three linear forms (for inspection and tests).
-pub fn raw_gradient(method: Method, ctx: &OpContext, point: &Point) -> [LinForm; 3] {
+pub fn raw_gradient(method: Method, ctx: &impl CellView, point: &Point) -> [LinForm; 3] {
     Axis::ALL.map(|d| {
         let mut f = LinForm::new();
         raw_gradient_each(method, ctx, point, d, &mut |c, w| f.push(c, w));
@@ -103,7 +103,7 @@ pub fn raw_gradient(method: Method, ctx: &OpContext, point: &Point) -> [LinForm;
 }
 
 /// Component `comp` of the T-gradient at a point, as a linear form.
-pub fn t_gradient(method: Method, ctx: &OpContext, point: &Point, comp: Axis) -> LinForm {
+pub fn t_gradient(method: Method, ctx: &impl CellView, point: &Point, comp: Axis) -> LinForm {
     let mut f = LinForm::new();
     t_gradient_each(method, ctx, point, comp, &mut |c, w| f.push(c, w));
     f

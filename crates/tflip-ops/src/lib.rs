@@ -23,4 +23,4 @@ pub mod point;
 
 pub use linform::LinForm;
 pub use method::{FaceReading, MaskScale, Method, TangentialAverage};
-pub use point::{ComponentStatus, OpContext, Point};
+pub use point::{BlockView, CellView, ComponentStatus, OpContext, Point};

@@ -8,9 +8,10 @@
 //! thesis's unit pulses (eq. 4.7) extract, since every operator is linear. The face method's
 //! mask is the Φ-mapped 36-face pulse mask of chapter 3.
 use crate::divergence::surface_terms;
-use crate::gradient::t_gradient_each;
+use crate::gradient::raw_gradient_each;
+use nalgebra::Matrix3;
 use crate::method::{MaskScale, Method};
-use crate::point::{ComponentStatus, OpContext};
+use crate::point::{BlockView, CellView, ComponentStatus, OpContext};
 use tflip_grid::{offset, Axis, Cell, CellClass};
 
 /// Index of an offset in the 27-array.
@@ -40,17 +41,43 @@ pub fn cell_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
 }
 
 /// Divergence ∘ T-gradient at cell `c`, restricted to free (non-Neumann) components.
+/// Runs on a copy of the cell's 3x3x3 block (same definitions, local lookups).
 fn composed_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
+    let block = BlockView::new(ctx, c);
+    let ctx = &block;
     let mut m = [0.0; 27];
-    let (terms, n) = surface_terms(method, ctx.dims.h, c);
-    for t in &terms[..n] {
-        if !t.active(ctx) || t.point.status(ctx, t.comp) != ComponentStatus::Free {
+    let (terms, n) = surface_terms(method, ctx.h(), c);
+    // Σ_terms coef T_m[comp][·] ∇q = Σ_points Σ_d (Σ_comps coef T_m[comp][d]) ∇_d q: by
+    // linearity each point's raw gradient is generated once (an edge's two terms share it).
+    let mut k = 0;
+    while k < n {
+        let point = terms[k].point;
+        let mut end = k;
+        while end < n && terms[end].point == point {
+            end += 1;
+        }
+        let mut free = [(Axis::X, 0.0); 2];
+        let mut nfree = 0;
+        for t in &terms[k..end] {
+            if t.active(ctx) && t.point.status(ctx, t.comp) == ComponentStatus::Free {
+                free[nfree] = (t.comp, t.coef);
+                nfree += 1;
+            }
+        }
+        let free = &free[..nfree];
+        k = end;
+        if free.is_empty() {
             continue;
         }
-        let coef = t.coef;
-        t_gradient_each(method, ctx, &t.point, t.comp, &mut |cell, w| {
-            m[local_index([cell[0] - c[0], cell[1] - c[1], cell[2] - c[2]])] += coef * w;
-        });
+        let t_m = if method == Method::Isotropic { Matrix3::identity() } else { point.tensor(ctx) };
+        for d in Axis::ALL {
+            let s: f64 = free.iter().map(|(comp, coef)| coef * t_m[(comp.index(), d.index())]).sum();
+            if s != 0.0 {
+                raw_gradient_each(method, ctx, &point, d, &mut |cell, w| {
+                    m[local_index([cell[0] - c[0], cell[1] - c[1], cell[2] - c[2]])] += s * w;
+                });
+            }
+        }
     }
     m
 }
@@ -60,7 +87,7 @@ fn composed_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
 /// cells with Φ (eq. 3.11): half to each incident cell inside the 3x3x3 block, all of it to
 /// the only one inside.
 fn face_pulse_mask(ctx: &OpContext, c: Cell, scale: MaskScale) -> [f64; 27] {
-    let h = ctx.dims.h;
+    let h = ctx.h();
     let mut m = [0.0; 27];
     let in_block = |o: [i64; 3]| o.iter().all(|v| v.abs() <= 1);
     // Φ-mapped face value of the face between block offsets `lo` and `lo + e_d`, times w.
@@ -110,7 +137,7 @@ pub fn fold_boundary(mask: &[f64; 27], ctx: &OpContext, c: Cell) -> [f64; 27] {
         if i == CENTRE {
             continue;
         }
-        match ctx.classes.get(offset(c, local_offset(i))) {
+        match ctx.class(offset(c, local_offset(i))) {
             CellClass::Fluid => {}
             CellClass::Empty => out[i] = 0.0,
             CellClass::Solid => {

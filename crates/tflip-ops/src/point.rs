@@ -33,23 +33,91 @@ pub struct OpContext<'a> {
     pub tensors: &'a TensorField,
 }
 
+/// What the operators need to know about cells: their class and effective tensor. Two
+/// implementations: the whole grid ([`OpContext`]) and a copied 3x3x3 block around one cell
+/// ([`BlockView`], for fast mask assembly). The operator code is generic over it, so both
+/// run the same definitions.
+pub trait CellView {
+    fn h(&self) -> f64;
+    fn class(&self, c: Cell) -> CellClass;
+    /// The tensor the operators use at a cell (identity in solids and outside).
+    fn tensor(&self, c: Cell) -> &Matrix3<f64>;
+    #[inline]
+    fn solid(&self, c: Cell) -> bool {
+        self.class(c) == CellClass::Solid
+    }
+    #[inline]
+    fn fluid(&self, c: Cell) -> bool {
+        self.class(c) == CellClass::Fluid
+    }
+}
+
 impl<'a> OpContext<'a> {
     pub fn new(classes: &'a CellClasses, tensors: &'a TensorField) -> Self {
         assert_eq!(classes.dims.n(), tensors.dims.n(), "classes and tensors must share the grid");
         OpContext { dims: classes.dims, classes, tensors }
     }
+}
+
+impl CellView for OpContext<'_> {
     #[inline]
-    pub fn solid(&self, c: Cell) -> bool {
-        self.classes.get(c) == CellClass::Solid
+    fn h(&self) -> f64 {
+        self.dims.h
     }
     #[inline]
-    pub fn fluid(&self, c: Cell) -> bool {
-        self.classes.get(c) == CellClass::Fluid
+    fn class(&self, c: Cell) -> CellClass {
+        self.classes.get(c)
     }
-    /// The tensor the operators use at a cell (identity in solids and outside).
     #[inline]
-    pub fn tensor(&self, c: Cell) -> &Matrix3<f64> {
+    fn tensor(&self, c: Cell) -> &Matrix3<f64> {
         self.tensors.effective(self.classes, c)
+    }
+}
+
+/// Classes and tensors of the 3x3x3 block around `centre`, copied once. Only cells of the
+/// block may be queried (every operator of the centre cell stays inside it).
+pub struct BlockView {
+    centre: Cell,
+    h: f64,
+    classes: [CellClass; 27],
+    tensors: [Matrix3<f64>; 27],
+}
+
+impl BlockView {
+    pub fn new(ctx: &OpContext, centre: Cell) -> Self {
+        let mut classes = [CellClass::Solid; 27];
+        let mut tensors = [Matrix3::identity(); 27];
+        for i in 0..27 {
+            let c = [centre[0] + (i / 9) as i64 - 1, centre[1] + ((i / 3) % 3) as i64 - 1, centre[2] + (i % 3) as i64 - 1];
+            classes[i] = ctx.class(c);
+            tensors[i] = *ctx.tensor(c);
+        }
+        BlockView { centre, h: ctx.dims.h, classes, tensors }
+    }
+    /// True when all 27 cells are fluid.
+    pub fn all_fluid(&self) -> bool {
+        self.classes.iter().all(|c| *c == CellClass::Fluid)
+    }
+    #[inline]
+    fn local(&self, c: Cell) -> usize {
+        let o = [c[0] - self.centre[0] + 1, c[1] - self.centre[1] + 1, c[2] - self.centre[2] + 1];
+        debug_assert!(o.iter().all(|v| (0..3).contains(v)), "cell {c:?} outside the block of {:?}", self.centre);
+        (o[0] * 9 + o[1] * 3 + o[2]) as usize
+    }
+}
+
+impl CellView for BlockView {
+    #[inline]
+    fn h(&self) -> f64 {
+        self.h
+    }
+    #[inline]
+    fn class(&self, c: Cell) -> CellClass {
+        self.classes[self.local(c)]
+    }
+    #[inline]
+    fn tensor(&self, c: Cell) -> &Matrix3<f64> {
+        &self.tensors[self.local(c)]
     }
 }
 
@@ -87,7 +155,7 @@ impl Point {
         }
     }
     /// The tensor of the point: mean of the incident cells' tensors (eqs. 3.14, 4.3, 4.5).
-    pub fn tensor(&self, ctx: &OpContext) -> Matrix3<f64> {
+    pub fn tensor(&self, ctx: &impl CellView) -> Matrix3<f64> {
         let (cells, n) = self.incident();
         let mut t = Matrix3::zeros();
         for c in &cells[..n] {
@@ -96,7 +164,7 @@ impl Point {
         t / n as f64
     }
     /// Boundary status of stored component `comp`.
-    pub fn status(&self, ctx: &OpContext, comp: Axis) -> ComponentStatus {
+    pub fn status(&self, ctx: &impl CellView, comp: Axis) -> ComponentStatus {
         let (cells, n) = self.incident();
         if !cells[..n].iter().any(|&c| ctx.fluid(c)) {
             return ComponentStatus::Inactive;
