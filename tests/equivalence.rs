@@ -189,7 +189,7 @@ fn iterative_pressures_agree() {
     for (case, classes, field) in cases().into_iter().filter(|c| c.0 == "random_rotated" || c.0 == "dam_wall_1e-5_holes") {
         let method = Method::FaceEdge;
         let vel0 = random_velocity(classes.dims, true, 3);
-        let py = tflip_pyref::project(&classes, &field, &vel0, SETTINGS.dt, SETTINGS.rho, method, RefSolver::BicgstabIlu)
+        let py = tflip_pyref::project(&classes, &field, &vel0, SETTINGS.dt, SETTINGS.rho, method, RefSolver::BicgstabIlu { rel_tol: 1e-12 })
             .unwrap_or_else(|e| panic!("{case}: {e}"));
         let mut vel = vel0.clone();
         let s = SolverKind::BicgstabIlu0.build(SolverParams { rel_tol: 1e-12, max_iters: 5000 });

@@ -1,5 +1,7 @@
 """T-Poisson assembly, solve and projection (the same conventions as the Rust side:
 A = -(T-Laplacian) on fluid cells, A p~ = -d, p~ = dt p / rho, u <- u - G p~)."""
+import time
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -63,20 +65,25 @@ def solve(A, b, solver="direct", rtol=1e-12):
     raise ValueError(f"unknown solver {solver!r}")
 
 
-def project(n, h, classes, tensors, faces, edges, dt, rho, method, solver="direct"):
+def project(n, h, classes, tensors, faces, edges, dt, rho, method, solver="direct", rtol=1e-12):
     """Project the velocity; returns a dict of NumPy arrays (see tflip-pyref)."""
+    t0 = time.perf_counter()
     grid = Grid(n, h, classes, tensors)
     A, unknown, G, D, status = assemble(grid, method)
+    t1 = time.perf_counter()
     u = velocity_vector(grid, method, faces, edges)
     u[status == NEUMANN] = 0.0  # static solids
     d_before = D[unknown] @ u
-    x = solve(A, -d_before, solver) if len(unknown) else np.zeros(0)
+    x = solve(A, -d_before, solver, rtol) if len(unknown) else np.zeros(0)
+    t2 = time.perf_counter()
     p_tilde = np.zeros(grid.num_cells)
     p_tilde[unknown] = x
     u = u - G @ p_tilde
     d_after = D[unknown] @ u
     f, e = split_velocity(grid, method, u)
+    t3 = time.perf_counter()
     return {
+        "seconds": np.array([t1 - t0, t2 - t1, t3 - t2]),
         "indptr": A.indptr.astype(np.int64), "indices": A.indices.astype(np.int64), "data": A.data,
         "unknown": unknown.astype(np.int64), "pressure": p_tilde * rho / dt,
         "faces": f, "edges": e, "div_before": d_before, "div_after": d_after,

@@ -75,15 +75,15 @@ pub fn versions() -> Result<String, PyRefError> {
 pub enum RefSolver {
     /// `scipy.sparse.linalg.spsolve` (SuperLU).
     Direct,
-    /// `scipy.sparse.linalg.bicgstab` with an `spilu` preconditioner (rtol 1e-12).
-    BicgstabIlu,
+    /// `scipy.sparse.linalg.bicgstab` with an `spilu` preconditioner, to `rel_tol`.
+    BicgstabIlu { rel_tol: f64 },
 }
 
 impl RefSolver {
     fn name(self) -> &'static str {
         match self {
             RefSolver::Direct => "direct",
-            RefSolver::BicgstabIlu => "bicgstab-ilu",
+            RefSolver::BicgstabIlu { .. } => "bicgstab-ilu",
         }
     }
 }
@@ -103,6 +103,8 @@ pub struct RefProjection {
     pub div_after: Vec<f64>,
     /// Component status (0 inactive, 1 Neumann, 2 free) in storage order.
     pub status: Vec<i64>,
+    /// Seconds measured inside Python: assembly, solve, update + divergence.
+    pub seconds: [f64; 3],
 }
 
 fn f64s(v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
@@ -160,6 +162,9 @@ pub fn project(
             }
             let kwargs = PyDict::new(py);
             kwargs.set_item("solver", solver.name())?;
+            if let RefSolver::BicgstabIlu { rel_tol } = solver {
+                kwargs.set_item("rtol", rel_tol)?;
+            }
             let out = m.getattr("project")?.call(
                 (
                     (dims.nx, dims.ny, dims.nz),
@@ -204,6 +209,10 @@ pub fn project(
                 div_before: f64s(&get("div_before")?)?,
                 div_after: f64s(&get("div_after")?)?,
                 status: i64s(&get("status")?)?,
+                seconds: {
+                    let v = f64s(&get("seconds")?)?;
+                    [v[0], v[1], v[2]]
+                },
             })
         };
         run().map_err(|e| py_err(py, e))
