@@ -71,7 +71,7 @@ pub fn versions() -> Result<String, PyRefError> {
 }
 
 /// Which solver the reference uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RefSolver {
     /// `scipy.sparse.linalg.spsolve` (SuperLU).
     Direct,
