@@ -22,3 +22,5 @@ pub use tflip_grid as grid;
 pub use tflip_linsolve as linsolve;
 pub use tflip_ops as ops;
 pub use tflip_projection as projection;
+pub use tflip_scene as scene;
+pub use tflip_sim as sim;

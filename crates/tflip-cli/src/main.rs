@@ -5,6 +5,7 @@ use std::process::ExitCode;
 mod bench;
 mod fields;
 mod mask_cmd;
+mod run_cmd;
 
 #[derive(Parser)]
 #[command(name = "tflip", version, about = "Anisotropic tensor-field-driven FLIP: projections and verification")]
@@ -19,6 +20,8 @@ enum Command {
     Mask(mask_cmd::MaskArgs),
     /// Time assembly and solve of each method × solver on all-fluid boxes.
     BenchProjection(bench::BenchArgs),
+    /// Run a scene: VTK output per frame, a .pvd index, per-step CSV metrics.
+    Run(run_cmd::RunArgs),
 }
 
 fn main() -> ExitCode {
@@ -26,6 +29,7 @@ fn main() -> ExitCode {
     let out = match cli.command {
         Command::Mask(a) => mask_cmd::run(a),
         Command::BenchProjection(a) => bench::run(a),
+        Command::Run(a) => run_cmd::run(a),
     };
     match out {
         Ok(()) => ExitCode::SUCCESS,

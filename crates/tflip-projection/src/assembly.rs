@@ -40,7 +40,33 @@ impl TPoissonSystem {
 /// ([`tflip_ops::mask::fold_boundary`]), negated. Rows are built in parallel, each
 /// independently, so the result does not depend on the thread count.
 pub fn assemble(method: Method, ctx: &OpContext) -> TPoissonSystem {
+    assemble_with(method, ctx, AssemblyOptions::default())
+}
+
+/// How to assemble.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AssemblyOptions {
+    /// Reuse one precomputed mask for every cell whose 3x3x3 block is all fluid with
+    /// identity tensors (the cheap path where the field is the identity). The mask is
+    /// computed by the same code, so the matrix is bitwise the same either way.
+    pub identity_shortcut: bool,
+}
+
+impl Default for AssemblyOptions {
+    fn default() -> Self {
+        AssemblyOptions { identity_shortcut: true }
+    }
+}
+
+/// [`assemble`] with explicit options.
+pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> TPoissonSystem {
     let dims = ctx.dims;
+    let identity_mask = opts.identity_shortcut.then(|| {
+        let d = tflip_grid::GridDims::new([3, 3, 3], dims.h);
+        let classes = tflip_grid::CellClasses::filled(d, CellClass::Fluid);
+        let field = tflip_grid::TensorField::identity(d);
+        cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
+    });
     let unknown_cell: Vec<usize> =
         (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
     let mut cell_unknown = vec![usize::MAX; dims.num_cells()];
@@ -51,6 +77,11 @@ pub fn assemble(method: Method, ctx: &OpContext) -> TPoissonSystem {
         .par_iter()
         .map(|&ci| {
             let c = dims.cell(ci);
+            if let Some(id) = &identity_mask {
+                if identity_block(ctx, c) {
+                    return *id;
+                }
+            }
             fold_boundary(&cell_mask(method, ctx, c), ctx, c)
         })
         .collect();
@@ -75,4 +106,12 @@ pub fn assemble(method: Method, ctx: &OpContext) -> TPoissonSystem {
     let matrix = CsrMatrix { nrows: n, ncols: n, row_ptr, col_idx, vals };
     debug_assert!((0..n).all(|r| matrix.row(r).0.windows(2).all(|w| w[0] < w[1])));
     TPoissonSystem { matrix, unknown_cell, cell_unknown }
+}
+
+/// All 27 cells of the block around `c` are fluid with identity tensors.
+fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
+    (0..27).all(|i| {
+        let nb = offset(c, local_offset(i));
+        ctx.classes.get(nb) == CellClass::Fluid && ctx.tensors.get(nb).eq(&nalgebra::Matrix3::identity())
+    })
 }

@@ -11,7 +11,7 @@ mod assembly;
 mod backend;
 mod stats;
 
-pub use assembly::{assemble, TPoissonSystem};
+pub use assembly::{assemble, assemble_with, AssemblyOptions, TPoissonSystem};
 pub use backend::{
     ProjectionBackend, ProjectionError, ProjectionMethod, ProjectionReport, ProjectionSettings, StencilProjection,
     Timings,

@@ -1,0 +1,5 @@
+//! Output formats, one module each: VTK XML files ParaView and meshio read, the `.pvd`
+//! time-series index, and CSV metrics.
+pub mod csv;
+pub mod pvd;
+pub mod vtk;

@@ -1,0 +1,113 @@
+//! From a validated scene to a simulation: state and the pipeline of enabled stages.
+use crate::config::{CellBox, Scene};
+use crate::fields::build_tensor_field;
+use tflip_grid::{Cell, CellClass, CellClasses, GridDims};
+use tflip_ops::Method;
+use tflip_projection::ProjectionMethod;
+use tflip_sim::advection::Deflection;
+use tflip_sim::emitter::Emitter;
+use tflip_sim::particles::Particles;
+use tflip_sim::stages::*;
+use tflip_sim::{Pipeline, SimState, Stage};
+
+/// A ready-to-run simulation.
+pub struct Simulation {
+    pub scene: Scene,
+    pub state: SimState,
+    pub pipeline: Pipeline,
+}
+
+fn inside(b: &CellBox, c: Cell) -> bool {
+    (0..3).all(|d| c[d] >= b.min[d] && c[d] < b.max[d])
+}
+
+/// Static solids: walls (if enabled) and the `solids` boxes.
+pub fn solid_cells(scene: &Scene) -> CellClasses {
+    let dims = GridDims::new(scene.size, scene.h);
+    let mut c = if scene.walls {
+        CellClasses::closed_box(dims, CellClass::Empty)
+    } else {
+        CellClasses::filled(dims, CellClass::Empty)
+    };
+    for cell in dims.cells().collect::<Vec<_>>() {
+        if scene.solids.iter().any(|b| inside(b, cell)) {
+            c.set(cell, CellClass::Solid);
+        }
+    }
+    c
+}
+
+/// Cells of the initial fluid blocks that are not solid, in index order.
+pub fn initial_fluid_cells(scene: &Scene) -> Vec<Cell> {
+    let solids = solid_cells(scene);
+    let dims = solids.dims;
+    dims.cells().filter(|c| !solids.is_solid(*c) && scene.blocks.iter().any(|b| inside(b, *c))).collect()
+}
+
+/// Build the state and the stage list. Only enabled effects become stages.
+pub fn build(scene: Scene) -> Simulation {
+    let solids = solid_cells(&scene);
+    let dims = solids.dims;
+    let tensors = build_tensor_field(&scene);
+    let mut particles = Particles::default();
+    particles.seed_cells(&dims, &initial_fluid_cells(&scene), scene.particles_per_cell, scene.seed, [0.0; 3]);
+    let method = scene.method;
+    let state = SimState::new(
+        solids,
+        tensors,
+        particles,
+        scene.dt,
+        scene.density,
+        scene.particles_per_cell,
+        method.uses_edges(),
+    );
+    let emitters: Vec<Emitter> = scene
+        .emitters
+        .iter()
+        .enumerate()
+        .map(|(i, e)| Emitter {
+            min: e.region.min.map(|v| v as f64 * scene.h),
+            max: e.region.max.map(|v| v as f64 * scene.h),
+            rate: e.rate,
+            start: e.start,
+            end: e.end,
+            velocity: e.velocity,
+            acceleration: e.force.map(|f| f / (scene.density * scene.h.powi(3))),
+            seed: scene.seed.wrapping_add(1000 + i as u64),
+        })
+        .collect();
+    let mut stages: Vec<Box<dyn Stage>> = Vec::new();
+    if !emitters.is_empty() {
+        stages.push(Box::new(Emit(emitters.clone())));
+    }
+    stages.push(Box::new(ParticlesToGrid));
+    stages.push(Box::new(Classify));
+    stages.push(Box::new(SaveGrid));
+    if let Some(g) = scene.gravity {
+        stages.push(Box::new(Gravity(g)));
+    }
+    if let Some(r) = &scene.radial {
+        stages.push(Box::new(Radial { centre: r.centre.map(|v| v * scene.h), strength: r.strength }));
+    }
+    if let Some(f) = scene.top_push {
+        stages.push(Box::new(TopPush(f)));
+    }
+    if emitters.iter().any(|e| e.acceleration != [0.0; 3]) {
+        stages.push(Box::new(EmitterPush(emitters)));
+    }
+    if scene.surface_condition {
+        match method {
+            Method::Face(_) => stages.push(Box::new(FaceSurface(scene.eta_otherwise))),
+            // Eq. 4.14, the chapter-4 rule, for every chapter-4 style method.
+            _ => stages.push(Box::new(TensorSurface)),
+        }
+    }
+    stages.push(Box::new(Project {
+        backend: ProjectionMethod::from(method).backend(),
+        solver: scene.solver.build(scene.solver_params),
+    }));
+    stages.push(Box::new(GridToParticles { alpha: scene.alpha }));
+    let deflection = scene.tensor_advection.then(|| Deflection::new(&state.tensors, &state.solids));
+    stages.push(Box::new(Advect { deflection, general: false }));
+    Simulation { scene, state, pipeline: Pipeline::new(stages) }
+}

@@ -1,0 +1,163 @@
+//! Simulation state, the stage trait, and the pipeline that runs and times the stages.
+use crate::particles::Particles;
+use serde::Serialize;
+use std::fmt;
+use std::time::Instant;
+use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
+use tflip_projection::ProjectionReport;
+
+/// Everything a step reads and writes.
+pub struct SimState {
+    /// Static solids (walls, obstacles); the rest is reclassified every step.
+    pub solids: CellClasses,
+    /// Current cell classes.
+    pub classes: CellClasses,
+    /// The static tensor field.
+    pub tensors: TensorField,
+    pub particles: Particles,
+    /// Grid velocity (faces, and edges for the face + edge method).
+    pub vel: StaggeredVelocity,
+    /// Copy saved after P2G, for the FLIP update.
+    pub saved: StaggeredVelocity,
+    /// Time step, s; density, kg/m³.
+    pub dt: f64,
+    pub rho: f64,
+    /// Mass of one particle, kg (ρ h³ / particles per cell).
+    pub particle_mass: f64,
+    pub step: u64,
+    pub time: f64,
+    /// The last projection's report.
+    pub projection: Option<ProjectionReport>,
+    pub with_edges: bool,
+}
+
+impl SimState {
+    pub fn new(
+        solids: CellClasses,
+        tensors: TensorField,
+        particles: Particles,
+        dt: f64,
+        rho: f64,
+        particles_per_cell: usize,
+        with_edges: bool,
+    ) -> Self {
+        let dims = solids.dims;
+        let classes = crate::particles::classify(&solids, &particles);
+        SimState {
+            classes,
+            tensors,
+            particles,
+            vel: StaggeredVelocity::zeros(dims, with_edges),
+            saved: StaggeredVelocity::zeros(dims, with_edges),
+            dt,
+            rho,
+            particle_mass: rho * dims.h.powi(3) / particles_per_cell.max(1) as f64,
+            step: 0,
+            time: 0.0,
+            projection: None,
+            with_edges,
+            solids,
+        }
+    }
+    pub fn fluid_cells(&self) -> usize {
+        self.classes.count(CellClass::Fluid)
+    }
+}
+
+/// Why a step failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimError {
+    Projection { step: u64, message: String },
+    NonFinite { step: u64, what: &'static str },
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimError::Projection { step, message } => write!(f, "step {step}: projection failed: {message}"),
+            SimError::NonFinite { step, what } => write!(f, "step {step}: non-finite {what}"),
+        }
+    }
+}
+impl std::error::Error for SimError {}
+
+/// One stage of the step.
+pub trait Stage: Send {
+    fn name(&self) -> &'static str;
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError>;
+}
+
+/// Accumulated time and call count of one stage.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageTiming {
+    pub name: &'static str,
+    pub calls: u64,
+    pub seconds: f64,
+}
+
+/// Per-step numbers (one CSV row).
+#[derive(Clone, Debug, Serialize)]
+pub struct StepMetrics {
+    pub step: u64,
+    pub time: f64,
+    pub particles: usize,
+    pub fluid_cells: usize,
+    pub div_before_max: f64,
+    pub div_max: f64,
+    pub div_sum: f64,
+    pub solver_iterations: usize,
+    pub solver_residual: f64,
+    pub kinetic_energy: f64,
+    /// Seconds per stage this step, in pipeline order.
+    pub stage_seconds: Vec<f64>,
+}
+
+/// The stages a scene enables, built once, run in order every step.
+pub struct Pipeline {
+    stages: Vec<Box<dyn Stage>>,
+    timings: Vec<StageTiming>,
+}
+
+impl Pipeline {
+    pub fn new(stages: Vec<Box<dyn Stage>>) -> Self {
+        let timings = stages.iter().map(|s| StageTiming { name: s.name(), ..Default::default() }).collect();
+        Pipeline { stages, timings }
+    }
+    pub fn stage_names(&self) -> Vec<&'static str> {
+        self.stages.iter().map(|s| s.name()).collect()
+    }
+    pub fn timings(&self) -> &[StageTiming] {
+        &self.timings
+    }
+    /// Run one step.
+    pub fn step(&mut self, s: &mut SimState) -> Result<StepMetrics, SimError> {
+        let mut secs = Vec::with_capacity(self.stages.len());
+        for (stage, t) in self.stages.iter_mut().zip(self.timings.iter_mut()) {
+            let t0 = Instant::now();
+            stage.run(s)?;
+            let dt = t0.elapsed().as_secs_f64();
+            t.calls += 1;
+            t.seconds += dt;
+            secs.push(dt);
+        }
+        s.step += 1;
+        s.time = s.step as f64 * s.dt;
+        if s.particles.x.iter().flatten().chain(s.particles.v.iter().flatten()).any(|v| !v.is_finite()) {
+            return Err(SimError::NonFinite { step: s.step, what: "particle position or velocity" });
+        }
+        let r = s.projection.as_ref();
+        Ok(StepMetrics {
+            step: s.step,
+            time: s.time,
+            particles: s.particles.len(),
+            fluid_cells: s.fluid_cells(),
+            div_before_max: r.map_or(0.0, |r| r.div_before.max_abs),
+            div_max: r.map_or(0.0, |r| r.div_after.max_abs),
+            div_sum: r.map_or(0.0, |r| r.div_after.sum_abs),
+            solver_iterations: r.map_or(0, |r| r.solve.iterations),
+            solver_residual: r.map_or(0.0, |r| r.solve.rel_residual),
+            kinetic_energy: s.particles.kinetic_energy(s.particle_mass),
+            stage_seconds: secs,
+        })
+    }
+}

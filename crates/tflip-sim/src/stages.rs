@@ -1,0 +1,197 @@
+//! The stages of one step (thesis §3.4 and §4.3), each a small struct implementing
+//! [`Stage`]. A scene builds the list it needs once ([`crate::Pipeline::new`]).
+use crate::advection::{advect, Deflection};
+use crate::emitter::Emitter;
+use crate::forces;
+use crate::particles::classify;
+use crate::pipeline::{SimError, SimState, Stage};
+use crate::surface::{self, EtaOtherwise};
+use crate::transfer::{grid_to_particles, particles_to_grid};
+use tflip_linsolve::LinearSolver;
+use tflip_ops::OpContext;
+use tflip_projection::{ProjectionBackend, ProjectionSettings};
+
+/// Step 1: insert particles from emitters.
+pub struct Emit(pub Vec<Emitter>);
+impl Stage for Emit {
+    fn name(&self) -> &'static str {
+        "emit"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        for e in &self.0 {
+            if e.active(s.time) {
+                e.emit(&mut s.particles, &s.solids, s.step, s.dt);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Step 2: particles → faces (and edges).
+pub struct ParticlesToGrid;
+impl Stage for ParticlesToGrid {
+    fn name(&self) -> &'static str {
+        "p2g"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        s.vel = particles_to_grid(&s.solids.dims, &s.particles, s.with_edges);
+        Ok(())
+    }
+}
+
+/// Step 3: fluid where particles are.
+pub struct Classify;
+impl Stage for Classify {
+    fn name(&self) -> &'static str {
+        "classify"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        s.classes = classify(&s.solids, &s.particles);
+        Ok(())
+    }
+}
+
+/// Step 4: keep a copy of the grid velocities for FLIP.
+pub struct SaveGrid;
+impl Stage for SaveGrid {
+    fn name(&self) -> &'static str {
+        "save-grid"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        s.saved.clone_from(&s.vel);
+        Ok(())
+    }
+}
+
+/// Step 5: gravity, m/s².
+pub struct Gravity(pub [f64; 3]);
+impl Stage for Gravity {
+    fn name(&self) -> &'static str {
+        "gravity"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        forces::gravity(&mut s.vel, s.dt, self.0);
+        Ok(())
+    }
+}
+
+/// Step 5: radial acceleration towards a point (§5.2.1).
+pub struct Radial {
+    pub centre: [f64; 3],
+    pub strength: f64,
+}
+impl Stage for Radial {
+    fn name(&self) -> &'static str {
+        "radial-force"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        forces::radial(&mut s.vel, s.dt, self.centre, self.strength);
+        Ok(())
+    }
+}
+
+/// Step 5: push on the top fluid cells (§5.1.4), newtons per face.
+pub struct TopPush(pub f64);
+impl Stage for TopPush {
+    fn name(&self) -> &'static str {
+        "top-push"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        forces::top_push(&mut s.vel, &s.classes, s.dt, self.0, s.rho);
+        Ok(())
+    }
+}
+
+/// Step 5: the emitters' force inside their regions while active.
+pub struct EmitterPush(pub Vec<Emitter>);
+impl Stage for EmitterPush {
+    fn name(&self) -> &'static str {
+        "emitter-force"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        for e in self.0.iter().filter(|e| e.active(s.time)) {
+            forces::add_acceleration(&mut s.vel, s.dt, |x| if e.contains(x) { e.acceleration } else { [0.0; 3] });
+        }
+        Ok(())
+    }
+}
+
+/// Step 5: the face method's η rule (eqs. 3.18–3.19).
+pub struct FaceSurface(pub EtaOtherwise);
+impl Stage for FaceSurface {
+    fn name(&self) -> &'static str {
+        "surface-eta"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        let ctx = OpContext::new(&s.classes, &s.tensors);
+        surface::face_eta_rule(&ctx, &mut s.vel, self.0);
+        Ok(())
+    }
+}
+
+/// Step 5: the face + edge method's tensor rule (eq. 4.14).
+pub struct TensorSurface;
+impl Stage for TensorSurface {
+    fn name(&self) -> &'static str {
+        "surface-tensor"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        let ctx = OpContext::new(&s.classes, &s.tensors);
+        surface::tensor_boundary_rule(&ctx, &mut s.vel);
+        Ok(())
+    }
+}
+
+/// Steps 6–8: assemble, solve, project.
+pub struct Project {
+    pub backend: Box<dyn ProjectionBackend>,
+    pub solver: Box<dyn LinearSolver>,
+}
+impl Stage for Project {
+    fn name(&self) -> &'static str {
+        "projection"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        let settings = ProjectionSettings { dt: s.dt, rho: s.rho };
+        let r = self
+            .backend
+            .project(&s.classes, &s.tensors, &mut s.vel, settings, self.solver.as_ref())
+            .map_err(|e| SimError::Projection { step: s.step, message: e.to_string() })?;
+        s.projection = Some(r);
+        Ok(())
+    }
+}
+
+/// Step 9: FLIP/PIC blend.
+pub struct GridToParticles {
+    pub alpha: f64,
+}
+impl Stage for GridToParticles {
+    fn name(&self) -> &'static str {
+        "g2p"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        grid_to_particles(&mut s.particles, &s.vel, &s.saved, self.alpha);
+        Ok(())
+    }
+}
+
+/// Step 10: RK3 advection, with the tensor deflection when `deflection` is set.
+pub struct Advect {
+    pub deflection: Option<Deflection>,
+    /// Use the general deflection code even where the tensors are the identity.
+    pub general: bool,
+}
+impl Stage for Advect {
+    fn name(&self) -> &'static str {
+        if self.deflection.is_some() {
+            "advect-tensor"
+        } else {
+            "advect"
+        }
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        advect(&mut s.particles, &s.vel, &s.solids, s.dt, self.deflection.as_ref(), self.general);
+        Ok(())
+    }
+}
