@@ -4,8 +4,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
-use tflip_io::{csv::MetricsCsv, pvd::Pvd, vtk};
-use tflip_ops::OpContext;
+use tflip_io::{csv::MetricsCsv, frame::FrameWriter};
 use tflip_scene::Simulation;
 
 #[derive(Args)]
@@ -48,7 +47,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     );
     eprintln!("stages: {}", pipeline.stage_names().join(" → "));
     let mut csv = MetricsCsv::create(&out.join("metrics.csv"), &pipeline.stage_names())?;
-    let (mut pvd_p, mut pvd_g) = (Pvd::default(), Pvd::default());
+    let mut writer = if a.no_vtk { None } else { Some(FrameWriter::new(&out)?) };
     let bar = ProgressBar::new(frames as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames [{elapsed_precise} < {eta_precise}] {msg}")
@@ -63,23 +62,8 @@ pub fn run(a: RunArgs) -> Result<(), String> {
             csv.row(&m)?;
             bar.set_message(format!("max|div| {:.2e}, {} its", m.div_max, m.solver_iterations));
         }
-        if !a.no_vtk {
-            let pf = format!("particles_{frame:05}.vtu");
-            let gf = format!("grid_{frame:05}.vti");
-            vtk::write_particles(&out.join(&pf), &state.particles)?;
-            let ctx = OpContext::new(&state.classes, &state.tensors);
-            let dfluid = tflip_projection::divergence_field(scene.method, &ctx, &state.vel);
-            let mut div = vec![0.0; state.classes.dims.num_cells()];
-            let fluid_idx = (0..div.len()).filter(|&i| state.classes.classes[i] == tflip_grid::CellClass::Fluid);
-            for (i, v) in fluid_idx.zip(dfluid) {
-                div[i] = v;
-            }
-            let p = state.projection.as_ref().map(|r| r.cell_p.clone()).unwrap_or_else(|| vec![0.0; div.len()]);
-            vtk::write_grid(&out.join(&gf), &state.classes, &p, &div, &state.tensors)?;
-            pvd_p.push(state.time, pf);
-            pvd_g.push(state.time, gf);
-            pvd_p.write(&out.join("particles.pvd"))?;
-            pvd_g.write(&out.join("grid.pvd"))?;
+        if let Some(w) = writer.as_mut() {
+            w.write(frame, &state, scene.method)?;
         }
         bar.inc(1);
         if !bar.is_hidden() {

@@ -235,3 +235,17 @@ pub fn block_mask(tensors: &[Tensor; 27], method: Method, h: f64) -> Result<[f64
         run().map_err(|e| py_err(py, e))
     })
 }
+
+/// One array of a VTK file as VTK reads it: name, "point" or "cell", components, tuples.
+pub type VtkArray = (String, String, usize, usize);
+
+/// Read a VTK XML file with the `vtk` Python package: (points, cells, arrays).
+pub fn read_vtk(path: &std::path::Path) -> Result<(usize, usize, Vec<VtkArray>), PyRefError> {
+    Python::attach(|py| {
+        let run = || -> PyResult<(usize, usize, Vec<VtkArray>)> {
+            module(py)?; // puts pyref/ on sys.path
+            py.import("vtk_readback")?.getattr("read")?.call1((path.to_string_lossy().to_string(),))?.extract()
+        };
+        run().map_err(|e| py_err(py, e))
+    })
+}

@@ -1,0 +1,263 @@
+//! The FLIP step end to end: classic FLIP for T = I, determinism, conservation, rest,
+//! the cheap identity path, output read back by VTK, and scene validation.
+use tflip::scene::{self, Simulation};
+use tflip::sim::StepMetrics;
+
+/// A small scene; `method` and extra TOML (effects, tensors, solids) vary.
+fn scene_text(method: &str, effects: &str, extra: &str) -> String {
+    format!(
+        r#"
+name = "test"
+[grid]
+size = [14, 12, 13]
+walls = false
+[time]
+dt = 0.01
+frames = 10
+[fluid]
+particles_per_cell = 8
+blocks = [{{ min = [3, 2, 5], max = [10, 9, 11] }}]
+[projection]
+method = "{method}"
+tolerance = 1e-11
+[effects]
+{effects}
+{extra}
+"#
+    )
+}
+
+const ANISO: &str = r#"
+[[solids]]
+min = [6, 5, 1]
+max = [8, 7, 3]
+[[tensors]]
+kind = "box"
+min = [0, 0, 1]
+max = [14, 12, 4]
+region = "j<=i"
+tensor = { eigenvalues = [1.0, 0.1, 0.1], e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.0, 1.0] }
+[[tensors]]
+kind = "circular"
+centre = [7.0, 6.0]
+k_min = 4
+k_max = 5
+eigenvalues = [1.0, 0.05, 0.2]
+"#;
+
+const FULL: &str = "gravity = [0.0, 0.0, -10.0]\nsurface_condition = true\ntensor_advection = true";
+
+fn build(text: &str) -> Simulation {
+    scene::build(scene::parse(text, "test.toml").unwrap_or_else(|e| panic!("{e}")))
+}
+
+fn run(sim: &mut Simulation, steps: usize) -> Vec<StepMetrics> {
+    (0..steps).map(|_| sim.pipeline.step(&mut sim.state).unwrap_or_else(|e| panic!("{e}"))).collect()
+}
+
+fn particle_bits(sim: &Simulation) -> Vec<u64> {
+    sim.state.particles.x.iter().chain(&sim.state.particles.v).flatten().map(|v| v.to_bits()).collect()
+}
+
+fn metric_bits(m: &[StepMetrics]) -> Vec<u64> {
+    m.iter()
+        .flat_map(|m| {
+            [m.particles as u64, m.fluid_cells as u64, m.solver_iterations as u64]
+                .into_iter()
+                .chain([m.div_max, m.div_sum, m.solver_residual, m.kinetic_energy].map(f64::to_bits))
+        })
+        .collect()
+}
+
+/// T = I everywhere: the face method (normalized) and faces-only steps are classic FLIP,
+/// bit for bit the isotropic-projection step.
+#[test]
+fn identity_field_reproduces_classic_flip() {
+    let mut reference = build(&scene_text("isotropic", FULL, ""));
+    let m_ref = run(&mut reference, 12);
+    assert!(m_ref.last().unwrap().kinetic_energy > 1.0, "the scene must move");
+    for method in ["face", "faces-only"] {
+        let mut sim = build(&scene_text(method, FULL, ""));
+        let m = run(&mut sim, 12);
+        assert_eq!(particle_bits(&sim), particle_bits(&reference), "{method}: particles differ from classic FLIP");
+        assert_eq!(metric_bits(&m), metric_bits(&m_ref), "{method}: metrics differ from classic FLIP");
+    }
+}
+
+#[test]
+fn same_bits_for_1_and_2_threads_and_across_runs() {
+    let go = |threads: usize, method: &str| {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let mut sim = build(&scene_text(method, FULL, ANISO));
+            let m = run(&mut sim, 10);
+            (particle_bits(&sim), metric_bits(&m))
+        })
+    };
+    for method in ["face-edge", "face"] {
+        let a = go(1, method);
+        let b = go(2, method);
+        let c = go(2, method);
+        assert!(a == b, "{method}: 1 vs 2 threads differ");
+        assert!(b == c, "{method}: two runs differ");
+    }
+}
+
+#[test]
+fn particles_are_conserved_and_stay_in_the_domain_out_of_solids() {
+    for method in ["face-edge", "face", "faces-only"] {
+        let mut sim = build(&scene_text(method, FULL, ANISO));
+        let n0 = sim.state.particles.len();
+        let m = run(&mut sim, 40);
+        assert!(m.iter().all(|m| m.particles == n0), "{method}: particle count changed");
+        let d = sim.state.solids.dims;
+        for x in &sim.state.particles.x {
+            let n = d.n();
+            assert!((0..3).all(|a| x[a] > 0.0 && x[a] < n[a] as f64 * d.h), "{method}: particle {x:?} outside");
+            let c = tflip::sim::particles::cell_of(*x, d.h);
+            assert!(!sim.state.solids.is_solid(c), "{method}: particle {x:?} in a solid cell");
+        }
+        assert!(m.iter().all(|m| m.div_max.is_finite() && m.kinetic_energy.is_finite()));
+    }
+}
+
+#[test]
+fn fluid_at_rest_stays_at_rest_without_gravity() {
+    for method in ["face-edge", "face"] {
+        let mut sim = build(&scene_text(method, "surface_condition = true\ntensor_advection = true", ANISO));
+        let x0 = sim.state.particles.x.clone();
+        let m = run(&mut sim, 20);
+        let moved = sim.state.particles.x.iter().zip(&x0).map(|(a, b)| (0..3).map(|d| (a[d] - b[d]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+        let vmax = sim.state.particles.v.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
+        assert!(moved <= 1e-12 && vmax <= 1e-12, "{method}: rest drifted by {moved:e} m, |v| {vmax:e}");
+        assert!(m.last().unwrap().kinetic_energy <= 1e-20);
+    }
+}
+
+/// A disabled effect is absent from the pipeline, not skipped.
+#[test]
+fn pipeline_lists_exactly_the_enabled_stages() {
+    let sim = build(&scene_text("face-edge", "", ""));
+    assert_eq!(sim.pipeline.stage_names(), ["p2g", "classify", "save-grid", "projection", "g2p", "advect"]);
+    let sim = build(&scene_text("face", "gravity = [0.0, 0.0, -10.0]\nsurface_condition = true\ntensor_advection = true\ntop_push = 100.0\nradial = { centre = [7.0, 6.0, 6.0], strength = 10.0 }", ""));
+    assert_eq!(
+        sim.pipeline.stage_names(),
+        ["p2g", "classify", "save-grid", "gravity", "radial-force", "top-push", "surface-eta", "projection", "g2p", "advect-tensor"]
+    );
+}
+
+/// The cheap identity paths (the shared identity mask, the skipped deflection) give the
+/// same bits as the general code.
+#[test]
+fn identity_shortcuts_match_the_general_code() {
+    use tflip::ops::OpContext;
+    use tflip::projection::{assemble_with, AssemblyOptions};
+    let mut sim = build(&scene_text("face-edge", FULL, ANISO));
+    run(&mut sim, 3);
+    let s = &sim.state;
+    let ctx = OpContext::new(&s.classes, &s.tensors);
+    for method in [tflip::ops::Method::FaceEdge, tflip::ops::Method::FACE] {
+        let fast = assemble_with(method, &ctx, AssemblyOptions { identity_shortcut: true }).matrix;
+        let slow = assemble_with(method, &ctx, AssemblyOptions { identity_shortcut: false }).matrix;
+        assert_eq!(fast.col_idx, slow.col_idx, "{method}");
+        assert!(fast.vals.iter().zip(&slow.vals).all(|(a, b)| a.to_bits() == b.to_bits()), "{method}: values differ");
+    }
+    let defl = tflip::sim::advection::Deflection::new(&s.tensors, &s.solids);
+    let (mut a, mut b) = (s.particles.clone(), s.particles.clone());
+    tflip::sim::advection::advect(&mut a, &s.vel, &s.solids, s.dt, Some(&defl), false);
+    tflip::sim::advection::advect(&mut b, &s.vel, &s.solids, s.dt, Some(&defl), true);
+    assert!(a == b, "advection shortcut differs from the general deflection");
+    assert!(a.x != s.particles.x, "the test must move particles");
+}
+
+#[test]
+fn vtk_output_is_read_back_by_vtk() {
+    if let Err(e) = tflip_pyref::versions() {
+        panic!("{e}");
+    }
+    let mut sim = build(&scene_text("face-edge", FULL, ANISO));
+    run(&mut sim, 5);
+    let dir = std::env::temp_dir().join(format!("tflip-vtk-{}", std::process::id()));
+    let mut w = tflip_io::frame::FrameWriter::new(&dir).unwrap();
+    let (pf, gf) = w.write(1, &sim.state, sim.scene.method).unwrap();
+    let n = sim.state.particles.len();
+    let (np, nc, arrays) = tflip_pyref::read_vtk(&pf).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((np, nc), (n, n));
+    let has = |arrays: &[tflip_pyref::VtkArray], name: &str, at: &str, comps: usize, tuples: usize| {
+        assert!(
+            arrays.iter().any(|a| a.0 == name && a.1 == at && a.2 == comps && a.3 == tuples),
+            "array {name} ({at}, {comps} x {tuples}) missing in {arrays:?}"
+        )
+    };
+    has(&arrays, "velocity", "point", 3, n);
+    has(&arrays, "speed", "point", 1, n);
+    let cells = sim.state.classes.dims.num_cells();
+    let (_, nc, arrays) = tflip_pyref::read_vtk(&gf).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(nc, cells);
+    for name in ["cell_class", "pressure", "divergence"] {
+        has(&arrays, name, "cell", 1, cells);
+    }
+    has(&arrays, "tensor", "cell", 9, cells);
+    let pvd = std::fs::read_to_string(dir.join("particles.pvd")).unwrap();
+    assert!(pvd.contains("particles_00001.vtu") && pvd.contains("timestep=\"0.05"), "{pvd}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Each mistake gives an error naming the key and what was expected.
+#[test]
+fn bad_scene_files_give_the_intended_errors() {
+    let good = scene_text("face-edge", FULL, ANISO);
+    assert!(scene::parse(&good, "good.toml").is_ok());
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        ("unknown key", good.replace("walls = false", "walls = false\nwall = true"), "", "unknown field `wall`"),
+        ("dt ≤ 0", good.replace("dt = 0.01", "dt = -0.01"), "time.dt", "positive"),
+        ("unknown method", good.replace("method = \"face-edge\"", "method = \"mac\""), "projection.method", "unknown projection method 'mac'"),
+        ("unknown solver", good.replace("tolerance = 1e-11", "solver = \"gmres\""), "projection.solver", "unknown solver 'gmres'"),
+        ("non-SPD tensor", good.replace("eigenvalues = [1.0, 0.1, 0.1], e1", "eigenvalues = [1.0, -0.1, 0.1], e1"), "tensors[0].tensor", "must be positive"),
+        ("non-orthonormal", good.replace("e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.0, 1.0]", "e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.5, 1.0]"), "tensors[0].tensor", "not orthonormal"),
+        ("region outside grid", good.replace("max = [10, 9, 11]", "max = [10, 9, 40]"), "fluid.blocks[0]", "max ≤ size"),
+        ("empty region", good.replace("min = [6, 5, 1]", "min = [8, 5, 1]"), "solids[0]", "min < max"),
+        ("alpha > 1", good.replace("particles_per_cell = 8", "particles_per_cell = 8\nalpha = 1.5"), "fluid.alpha", "[0, 1]"),
+        ("no frames", good.replace("frames = 10", "frames = 0"), "time.frames", "at least 1"),
+        ("eta choice for face-edge", good.replace("tensor_advection = true", "tensor_advection = true\neta_otherwise = \"zero\""), "effects.eta_otherwise", "only the face method"),
+        ("bad tensor region", good.replace("region = \"j<=i\"", "region = \"i<j\""), "tensors[0].region", "unknown region"),
+        ("layer out of range", good.replace("[[tensors]]\nkind = \"box\"", "[[tensors]]\nkind = \"layer\"\naxis = \"z\"\nindex = 99\ntensor = { isotropic = 2.0 }\n[[tensors]]\nkind = \"box\""), "tensors[0].index", "0 ≤ index < 13"),
+        ("unknown tensor kind", good.replace("kind = \"circular\"", "kind = \"spiral\""), "", "unknown variant `spiral`"),
+        ("emitter times", good.replace("[[solids]]", "[[emitters]]\nregion = { min = [1, 1, 1], max = [2, 2, 2] }\nrate = 10.0\nstart = 2.0\nend = 1.0\n[[solids]]"), "emitters[0].end", "start < end"),
+        ("no fluid", good.replace("blocks = [{ min = [3, 2, 5], max = [10, 9, 11] }]", "blocks = []"), "fluid.blocks", "no fluid"),
+        ("wrong type", good.replace("dt = 0.01", "dt = \"fast\""), "", "invalid type"),
+    ];
+    assert!(cases.len() >= 10);
+    for (what, text, key, msg) in cases {
+        assert_ne!(text, good, "{what}: the mutation did not apply");
+        match scene::parse(&text, "bad.toml") {
+            Ok(_) => panic!("{what}: accepted"),
+            Err(e) => {
+                assert_eq!(e.file, "bad.toml");
+                assert_eq!(e.key, key, "{what}: {e}");
+                assert!(e.message.contains(msg), "{what}: message `{}` lacks `{msg}`", e.message);
+            }
+        }
+    }
+}
+
+/// Every scene in scenes/ loads, and the 30³ ones and Table 1's particle counts match.
+#[test]
+fn published_scenes_load_with_the_published_particle_counts() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let want = match s.name.as_str() {
+            "pool" => Some(491_520),
+            "cube" => Some(185_220),
+            "dam" => Some(126_000),
+            "isotropic" => Some(327_680),
+            name if name.starts_with("cloth") => Some(0),
+            _ => Some(32_000),
+        };
+        assert_eq!(Some(s.initial_particles()), want, "{}", s.name);
+        n += 1;
+    }
+    assert_eq!(n, 17, "one scene per published experiment and variant");
+}
