@@ -27,7 +27,6 @@ pub fn eta(t_nn: f64) -> f64 {
 
 /// Eqs. 3.18–3.19 on every fluid–empty face.
 pub fn face_eta_rule(ctx: &OpContext, vel: &mut StaggeredVelocity, otherwise: EtaOtherwise) {
-    let dims = ctx.dims;
     for a in Axis::ALL {
         let f = &mut vel.faces;
         for idx in 0..f.face_u[a.index()].len() {
@@ -48,7 +47,6 @@ pub fn face_eta_rule(ctx: &OpContext, vel: &mut StaggeredVelocity, otherwise: Et
             }
         }
     }
-    let _ = dims;
 }
 
 /// Eq. 4.14 on every face and edge with at least one fluid and one empty incident cell.
@@ -80,6 +78,69 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
                     e.edge_u[along.index()][1][idx] = t[(j, i)] * ua + t[(j, j)] * ub;
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tflip_grid::{CellClasses, GridDims, Tensor, TensorField};
+
+    /// One fluid cell (1,1,1) below an empty planar cell (1,1,2) with λ3 = 0.1 along z.
+    fn setup(uz: f64) -> (CellClasses, TensorField, StaggeredVelocity) {
+        let dims = GridDims::new([3, 3, 4], 1.0);
+        let mut classes = CellClasses::filled(dims, CellClass::Empty);
+        classes.set([1, 1, 1], CellClass::Fluid);
+        let planar = Tensor::from_eigen([1.0, 1.0, 0.1], [1.0, 0.0, 0.0].into(), [0.0, 1.0, 0.0].into()).unwrap();
+        let mut tensors = TensorField::identity(dims);
+        tensors.set([1, 1, 2], planar);
+        let mut vel = StaggeredVelocity::zeros(dims, true);
+        vel.faces.set(Axis::Z, [1, 1, 2], uz); // the top face of the fluid cell
+        vel.faces.set(Axis::X, [2, 1, 1], 0.5); // a side face into an identity empty cell
+        (classes, tensors, vel)
+    }
+
+    #[test]
+    fn eta_rule_and_its_two_readings() {
+        // Outflow into the planar cell: η = 2·0.1 − 1 = −0.8 (a near-barrier that reflects).
+        for otherwise in [EtaOtherwise::Unchanged, EtaOtherwise::Zero] {
+            let (c, t, mut v) = setup(2.0);
+            face_eta_rule(&OpContext::new(&c, &t), &mut v, otherwise);
+            assert!((v.faces.get(Axis::Z, [1, 1, 2]) + 1.6).abs() < 1e-15);
+            // Into an identity empty cell η = 1: unchanged.
+            assert_eq!(v.faces.get(Axis::X, [2, 1, 1]), 0.5);
+        }
+        // Inflow from the empty cell (u·n < 0): the two readings differ.
+        let (c, t, mut v) = setup(-2.0);
+        face_eta_rule(&OpContext::new(&c, &t), &mut v, EtaOtherwise::Unchanged);
+        assert_eq!(v.faces.get(Axis::Z, [1, 1, 2]), -2.0);
+        let (c, t, mut v) = setup(-2.0);
+        face_eta_rule(&OpContext::new(&c, &t), &mut v, EtaOtherwise::Zero);
+        assert_eq!(v.faces.get(Axis::Z, [1, 1, 2]), 0.0);
+        // η is clipped to 1 for gains.
+        assert_eq!(eta(6.0), 1.0);
+        assert!((eta(1e-5) + 1.0).abs() < 1e-4 && eta(1e-5) > -1.0);
+    }
+
+    #[test]
+    fn tensor_rule_scales_boundary_faces_and_edges() {
+        let (c, t, mut v) = setup(2.0);
+        let e = Point::Edge { along: Axis::X, at: [1, 2, 2] }; // shared by (1,1,1), (1,2,1), (1,1,2), (1,2,2)
+        v.edges.as_mut().unwrap().set(Axis::X, Axis::Z, [1, 2, 2], 1.0);
+        v.edges.as_mut().unwrap().set(Axis::X, Axis::Y, [1, 2, 2], 1.0);
+        tensor_boundary_rule(&OpContext::new(&c, &t), &mut v);
+        // Face between fluid (T = I) and planar empty cell: mean T_zz = (1 + 0.1)/2.
+        assert!((v.faces.get(Axis::Z, [1, 1, 2]) - 2.0 * 0.55).abs() < 1e-15);
+        // Edge: mean of three identities and one planar: T_zz = 3.1/4, T_yy = 1.
+        let ed = v.edges.as_ref().unwrap();
+        assert!((ed.get(Axis::X, Axis::Z, e_at(&e)) - 3.1 / 4.0).abs() < 1e-15);
+        assert_eq!(ed.get(Axis::X, Axis::Y, e_at(&e)), 1.0);
+    }
+
+    fn e_at(p: &Point) -> tflip_grid::Cell {
+        match p {
+            Point::Edge { at, .. } | Point::Face { at, .. } => *at,
         }
     }
 }

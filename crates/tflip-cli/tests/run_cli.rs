@@ -1,0 +1,35 @@
+//! `tflip run` end to end on a published scene, and its errors.
+use std::process::Command;
+
+fn tflip(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip")).args(args).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).to_string())
+}
+
+#[test]
+fn run_writes_frames_index_and_metrics() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/comparison_face_edge.toml");
+    let dir = std::env::temp_dir().join(format!("tflip-run-{}", std::process::id()));
+    let (ok, err) = tflip(&["run", scene, "--frames", "2", "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(err.contains("where the time went") && err.contains("projection"), "{err}");
+    for f in ["particles_00001.vtu", "particles_00002.vtu", "grid_00002.vti", "particles.pvd", "grid.pvd"] {
+        assert!(dir.join(f).exists(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 1 + 2 * 3, "header + 2 frames × 3 steps");
+    assert!(lines[0].starts_with("step,time_s,particles,fluid_cells,div_before_max,div_max"));
+    assert!(lines[0].contains("t_projection_s"));
+    assert!(lines[1].starts_with("1,0.010000,32000,1600,"), "{}", lines[1]);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn run_reports_bad_input() {
+    let (ok, err) = tflip(&["run", "/nonexistent/scene.toml"]);
+    assert!(!ok && err.contains("/nonexistent/scene.toml"), "{err}");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/pool.toml");
+    let (ok, err) = tflip(&["run", scene, "--frames", "0"]);
+    assert!(!ok && err.contains("--frames must be at least 1"), "{err}");
+}
