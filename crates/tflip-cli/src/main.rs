@@ -5,6 +5,7 @@ use std::process::ExitCode;
 mod bench;
 mod fields;
 mod mask_cmd;
+mod harness_cmd;
 mod run_cmd;
 
 #[derive(Parser)]
@@ -22,6 +23,12 @@ enum Command {
     BenchProjection(bench::BenchArgs),
     /// Run a scene: VTK output per frame, a .pvd index, per-step CSV metrics.
     Run(run_cmd::RunArgs),
+    /// Reproduce Table 1: each experiment at its published size, timed here.
+    Table1(harness_cmd::Table1Args),
+    /// Reproduce Figures 26–27: per-frame max and sum |div u| of the 5.3 comparison (CSV + PNG).
+    DivergenceHistory(harness_cmd::HistoryArgs),
+    /// Check the thesis's quantitative claims and print a verdict and a number for each.
+    Audit(harness_cmd::AuditArgs),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +37,9 @@ fn main() -> ExitCode {
         Command::Mask(a) => mask_cmd::run(a),
         Command::BenchProjection(a) => bench::run(a),
         Command::Run(a) => run_cmd::run(a),
+        Command::Table1(a) => harness_cmd::table1(a),
+        Command::DivergenceHistory(a) => harness_cmd::history(a),
+        Command::Audit(a) => harness_cmd::audit(a),
     };
     match out {
         Ok(()) => ExitCode::SUCCESS,

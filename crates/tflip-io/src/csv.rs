@@ -13,7 +13,7 @@ impl MetricsCsv {
         let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut out = std::io::BufWriter::new(f);
         let mut header = String::from(
-            "step,time_s,particles,fluid_cells,div_before_max,div_max,div_sum,solver_iterations,solver_residual,kinetic_energy_j",
+            "step,time_s,particles,fluid_cells,div_before_max,div_before_sum,div_max,div_sum,solver_iterations,solver_residual,kinetic_energy_j",
         );
         for s in stages {
             header.push_str(&format!(",t_{}_s", s.replace('-', "_")));
@@ -23,8 +23,8 @@ impl MetricsCsv {
     }
     pub fn row(&mut self, m: &StepMetrics) -> Result<(), String> {
         let mut line = format!(
-            "{},{:.6},{},{},{:e},{:e},{:e},{},{:e},{:e}",
-            m.step, m.time, m.particles, m.fluid_cells, m.div_before_max, m.div_max, m.div_sum, m.solver_iterations,
+            "{},{:.6},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e}",
+            m.step, m.time, m.particles, m.fluid_cells, m.div_before_max, m.div_before_sum, m.div_max, m.div_sum, m.solver_iterations,
             m.solver_residual, m.kinetic_energy
         );
         for t in &m.stage_seconds {

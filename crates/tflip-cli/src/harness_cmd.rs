@@ -1,0 +1,92 @@
+//! `tflip table1`, `tflip divergence-history`, `tflip audit`.
+use clap::Args;
+use std::io::Write;
+use std::path::PathBuf;
+use tflip_harness::{audit, history, machine, table1};
+
+fn progress(what: &str, frame: usize, of: usize) {
+    if frame == of || frame % 10 == 0 {
+        eprint!("\r{what}: frame {frame}/{of}   ");
+        std::io::stderr().flush().ok();
+        if frame == of {
+            eprintln!();
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct Table1Args {
+    /// Frames per experiment (default: each scene's 600; use a few for a quick look).
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Only rows whose name or scene file contains this.
+    #[arg(long)]
+    only: Option<String>,
+    /// Directory of the scene files.
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+    /// Also write the table to this file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn table1(a: Table1Args) -> Result<(), String> {
+    if a.frames == Some(0) {
+        return Err("--frames must be at least 1".into());
+    }
+    let rows = table1::run_table(&a.scenes, a.frames, a.only.as_deref(), progress)?;
+    let md = table1::markdown(&rows, &machine::description());
+    println!("{md}");
+    if let Some(p) = a.out {
+        std::fs::write(&p, &md).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct HistoryArgs {
+    /// Frames of each run (the thesis ran 600).
+    #[arg(long, default_value_t = 600)]
+    frames: usize,
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+    /// Output directory for divergence_history.csv, divergence_max.png, divergence_sum.png.
+    #[arg(long, default_value = "out/divergence_history")]
+    out: PathBuf,
+}
+
+pub fn history(a: HistoryArgs) -> Result<(), String> {
+    if a.frames == 0 {
+        return Err("--frames must be at least 1".into());
+    }
+    let h = history::run_comparison(&a.scenes, a.frames, |m, f| progress(m, f, a.frames))?;
+    h.write(&a.out)?;
+    let (pf, pfe) = h.peak();
+    println!(
+        "5.3 comparison, {} frames: peak max|div| face {pf:.3e}, face + edge {pfe:.3e}; {:.3} vs {:.3} s/frame\nwrote {}/divergence_history.csv, divergence_max.png, divergence_sum.png",
+        a.frames,
+        h.face.seconds_per_frame(),
+        h.face_edge.seconds_per_frame(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct AuditArgs {
+    /// Frames of the 5.3 comparison runs the divergence and speed claims use.
+    #[arg(long, default_value_t = 60)]
+    frames: usize,
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+}
+
+pub fn audit(a: AuditArgs) -> Result<(), String> {
+    if a.frames == 0 {
+        return Err("--frames must be at least 1".into());
+    }
+    let h = history::run_comparison(&a.scenes, a.frames, |m, f| progress(m, f, a.frames))?;
+    let claims = audit::audit(&h, &a.scenes)?;
+    println!("Claims audit ({}; 5.3 runs of {} frames)\n\n{}", machine::description(), a.frames, audit::markdown(&claims));
+    Ok(())
+}

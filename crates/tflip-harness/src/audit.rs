@@ -1,0 +1,170 @@
+//! The thesis's quantitative claims about its methods, each checked and given a verdict.
+use crate::experiments::TABLE1;
+use crate::history::History;
+use crate::study::observed_order;
+use nalgebra::Vector3;
+use std::fmt::Write;
+use std::path::Path;
+use tflip_grid::{CellClass, CellClasses, GridDims, Tensor, TensorField};
+use tflip_ops::mask::{cell_mask, local_offset, CENTRE};
+use tflip_ops::{Method, OpContext};
+use tflip_projection::assemble;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    Holds,
+    /// Holds under the reading recorded in docs/deviations.md.
+    HoldsUnderReading(&'static str),
+    DoesNotHold,
+}
+
+impl Verdict {
+    pub fn text(&self) -> String {
+        match self {
+            Verdict::Holds => "holds".into(),
+            Verdict::HoldsUnderReading(d) => format!("holds under the reading {d} (docs/deviations.md)"),
+            Verdict::DoesNotHold => "**does not hold**".into(),
+        }
+    }
+}
+
+pub struct Claim {
+    pub claim: &'static str,
+    pub verdict: Verdict,
+    pub measured: String,
+}
+
+fn block_mask(method: Method, t: Tensor) -> [f64; 27] {
+    let dims = GridDims::new([3, 3, 3], 1.0);
+    let classes = CellClasses::filled(dims, CellClass::Fluid);
+    cell_mask(method, &OpContext::new(&classes, &TensorField::uniform(dims, t)), [1, 1, 1])
+}
+
+fn stencil_deviation(m: &[f64; 27], centre: f64, face: f64, edge: f64) -> f64 {
+    (0..27)
+        .map(|i| {
+            let nz = local_offset(i).iter().filter(|v| **v != 0).count();
+            (m[i] - [centre, face, edge, 0.0][nz]).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// A closed box with a free surface, an obstacle and varying tensors from `t`.
+fn box_asymmetry(method: Method, t: impl Fn(usize) -> Tensor + Copy) -> f64 {
+    let dims = GridDims::new([10, 9, 10], 1.0);
+    let mut c = CellClasses::closed_box(dims, CellClass::Fluid);
+    for i in 1..9 {
+        for j in 1..8 {
+            c.set([i, j, 8], CellClass::Empty);
+        }
+    }
+    c.set([4, 4, 3], CellClass::Solid);
+    let mut k = 0;
+    let field = TensorField::from_fn(dims, |_| {
+        k += 1;
+        t(k)
+    });
+    assemble(method, &OpContext::new(&c, &field)).matrix.asymmetry()
+}
+
+/// Check every claim. `history` is the 5.3 comparison run (see [`crate::history`]).
+pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String> {
+    let mut out = Vec::new();
+    let id = Tensor::IDENTITY;
+    // 1. T = I gives the classical projection.
+    let dev_norm = stencil_deviation(&block_mask(Method::FACE, id), -6.0, 1.0, 0.0);
+    let lit = block_mask(Method::FACE_LITERAL, id);
+    out.push(Claim {
+        claim: "Face method: for T = I the projection is the classical (7-point) one (§3.1.3)",
+        verdict: if dev_norm < 1e-13 { Verdict::HoldsUnderReading("D1") } else { Verdict::DoesNotHold },
+        measured: format!(
+            "literal mask centre {:.3} (7-point: −6), i.e. ×{:.3}; normalized ×4: max deviation {dev_norm:.1e}",
+            lit[CENTRE],
+            lit[CENTRE] / -6.0
+        ),
+    });
+    let dev19 = stencil_deviation(&block_mask(Method::FaceEdge, id), -4.0, 1.0 / 3.0, 1.0 / 6.0);
+    out.push(Claim {
+        claim: "Face + edge mask for T = I is the 19-point stencil (§4.1.2)",
+        verdict: if dev19 < 1e-13 { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: format!("max deviation from (−4, 1/3, 1/6, 0) {dev19:.1e}"),
+    });
+    // 2. Symmetry.
+    let diag = |i: usize| {
+        let l = [0.01 + (i % 7) as f64 * 0.8, 0.05 + (i % 5) as f64, 1e-3 + (i % 3) as f64 * 2.0];
+        Tensor::from_eigen(l, Vector3::x(), Vector3::y()).unwrap()
+    };
+    let asym_aligned = box_asymmetry(Method::FaceEdge, diag);
+    out.push(Claim {
+        claim: "Face + edge matrix is symmetric for axis-aligned tensors (§4.1.4)",
+        verdict: if asym_aligned < 1e-14 { Verdict::HoldsUnderReading("D4") } else { Verdict::DoesNotHold },
+        measured: format!("asymmetry {asym_aligned:.1e} with varying diagonal tensors, walls, an obstacle and a free surface"),
+    });
+    let rot = |i: usize| {
+        let a = 0.3 + 0.1 * (i % 11) as f64;
+        let e1 = Vector3::new(a.cos(), a.sin(), 0.3).normalize();
+        let e2 = Vector3::new(-a.sin(), a.cos(), 0.0).normalize();
+        let e2 = (e2 - e1 * e1.dot(&e2)).normalize();
+        Tensor::from_eigen([1.0, 0.2, 0.05], e1, e2).unwrap()
+    };
+    let asym_rot = box_asymmetry(Method::FaceEdge, rot);
+    let asym_face = box_asymmetry(Method::FACE, diag);
+    out.push(Claim {
+        claim: "… and unsymmetric with rotated tensors; the face method is unsymmetric even for axis-aligned ones (§4)",
+        verdict: if asym_rot > 1e-6 && asym_face > 1e-6 { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: format!("face + edge, rotated: {asym_rot:.2e}; face, axis-aligned: {asym_face:.2e}"),
+    });
+    // 3. Order of the 19-point stencil.
+    let (e_plain, o_plain) = observed_order(Method::FaceEdge, &id, false);
+    let (_, o_mehr) = observed_order(Method::FaceEdge, &id, true);
+    let (e7, o7) = observed_order(Method::Isotropic, &id, false);
+    out.push(Claim {
+        claim: "The 19-point stencil has truncation error O(h⁴) (§4.1.1, §4.1.2)",
+        verdict: if (o_plain - 4.0).abs() < 0.3 { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: format!(
+            "observed order {o_plain:.2} with the plain right-hand side (max error {:.2e} at n = 32; 7-point: order {o7:.2}, {:.2e}); {o_mehr:.2} only with the Mehrstellen right-hand side f + h²/12 Δ_h f",
+            e_plain[2], e7[2]
+        ),
+    });
+    // 4. Divergence on the 5.3 comparison.
+    let (pf, pfe) = history.peak();
+    out.push(Claim {
+        claim: "5.3: max |∇·u| of the face + edge method is of order 1e-10, of the face method of order 1e1 (Figures 26–27)",
+        verdict: if pfe <= 1e-8 && pf >= 1e-1 { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: format!("over {} frames: face + edge peak {pfe:.2e}, face peak {pf:.2e}", history.face.frames),
+    });
+    // 5. Speed on the same comparison, side by side in this run.
+    let (tf, tfe) = (history.face.seconds_per_frame(), history.face_edge.seconds_per_frame());
+    out.push(Claim {
+        claim: "5.3 / Table 1: the face + edge method is faster than the face method (0.805 vs 1.156 s/frame)",
+        verdict: if tfe < tf { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: format!("face + edge {tfe:.3} s/frame, face {tf:.3} s/frame (ratio {:.2}), same run", tfe / tf),
+    });
+    // 6. Particle counts.
+    let mut rows = String::new();
+    let mut all = true;
+    for e in TABLE1 {
+        let s = tflip_scene::load(&scenes_dir.join(e.scene)).map_err(|e| e.to_string())?;
+        let emitted: f64 = s.emitters.iter().map(|em| em.rate * (em.end - em.start)).sum();
+        let n = s.initial_particles() + emitted.round() as usize;
+        if n != e.particles {
+            all = false;
+            write!(rows, "{}: scene {n} vs published {}; ", e.name, e.particles).unwrap();
+        }
+    }
+    out.push(Claim {
+        claim: "Table 1's particle counts follow from the scene definitions",
+        verdict: if all { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: if all { "all ten rows match".into() } else { rows.trim_end_matches("; ").to_string() },
+    });
+    Ok(out)
+}
+
+/// The audit as a Markdown table.
+pub fn markdown(claims: &[Claim]) -> String {
+    let mut s = String::from("| # | claim | verdict | measured |\n|---|---|---|---|\n");
+    for (i, c) in claims.iter().enumerate() {
+        writeln!(s, "| {} | {} | {} | {} |", i + 1, c.claim, c.verdict.text(), c.measured).unwrap();
+    }
+    s
+}

@@ -1,0 +1,15 @@
+//! The verification harness: what a reviewer runs to trust or doubt the method.
+//!
+//! * [`study`]: order of accuracy on a manufactured solution (METHOD.md §5).
+//! * [`runner`]: run a scene for some frames and collect metrics and timings.
+//! * [`experiments`]: Table 1 of the thesis, with the scene file of each row.
+//! * [`history`]: Figures 26–27, per-frame max and sum of |∇·u| for both methods.
+//! * [`audit`]: the thesis's quantitative claims, each with a verdict and a number.
+pub mod audit;
+pub mod experiments;
+pub mod history;
+pub mod machine;
+pub mod plot;
+pub mod runner;
+pub mod study;
+pub mod table1;
