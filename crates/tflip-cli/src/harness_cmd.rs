@@ -2,10 +2,12 @@
 use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
-use tflip_harness::{audit, history, machine, table1};
+use tflip_harness::{audit, history, machine, plot, sweep, table1};
+use tflip_linsolve::SolverKind;
+use tflip_ops::Method;
 
 fn progress(what: &str, frame: usize, of: usize) {
-    if frame == of || frame % 10 == 0 {
+    if frame == of || frame % 10 == 0 || of <= 30 {
         eprint!("\r{what}: frame {frame}/{of}   ");
         std::io::stderr().flush().ok();
         if frame == of {
@@ -88,5 +90,53 @@ pub fn audit(a: AuditArgs) -> Result<(), String> {
     let h = history::run_comparison(&a.scenes, a.frames, |m, f| progress(m, f, a.frames))?;
     let claims = audit::audit(&h, &a.scenes)?;
     println!("Claims audit ({}; 5.3 runs of {} frames)\n\n{}", machine::description(), a.frames, audit::markdown(&claims));
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct SweepArgs {
+    /// The scene to sweep.
+    scene: PathBuf,
+    #[arg(long, value_delimiter = ',', default_value = "face-edge,faces-only,face,isotropic")]
+    methods: Vec<Method>,
+    #[arg(long, value_delimiter = ',', default_value = "bicgstab-ilu0,pcg-ic0")]
+    solvers: Vec<SolverKind>,
+    #[arg(long, value_delimiter = ',', default_value = "1e-4,1e-7,1e-10")]
+    tolerances: Vec<f64>,
+    /// Resolution factors applied to the scene (grid, regions, fields).
+    #[arg(long, value_delimiter = ',', default_value = "0.5,1")]
+    scales: Vec<f64>,
+    /// Steps per configuration.
+    #[arg(long, default_value_t = 30)]
+    steps: usize,
+    /// Output directory for sweep.md, sweep.csv-like table and pareto.png.
+    #[arg(long, default_value = "out/sweep")]
+    out: PathBuf,
+}
+
+pub fn sweep(a: SweepArgs) -> Result<(), String> {
+    let scene = tflip_scene::load(&a.scene).map_err(|e| e.to_string())?;
+    if a.steps == 0 {
+        return Err("--steps must be at least 1".into());
+    }
+    if let Some(t) = a.tolerances.iter().find(|t| !(**t > 0.0 && **t < 1.0)) {
+        return Err(format!("tolerances must lie in (0, 1), got {t}"));
+    }
+    if let Some(s) = a.scales.iter().find(|s| !(**s > 0.0 && **s <= 4.0)) {
+        return Err(format!("scales must lie in (0, 4], got {s}"));
+    }
+    let spec = sweep::SweepSpec { methods: a.methods, solvers: a.solvers, tolerances: a.tolerances, scales: a.scales, steps: a.steps };
+    let points = sweep::sweep(&scene, &spec, |i, n| progress("sweep", i, n));
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let md = sweep::markdown(&points, &scene.name, a.steps);
+    std::fs::write(a.out.join("sweep.md"), &md).map_err(|e| e.to_string())?;
+    plot::log_scatter(
+        &a.out.join("pareto.png"),
+        &format!("accuracy against time: {}", scene.name),
+        "seconds per step",
+        "max rel. distance of the pressure from LU",
+        &sweep::pareto_series(&points),
+    )?;
+    println!("{md}\nwrote {}/sweep.md and pareto.png", a.out.display());
     Ok(())
 }

@@ -29,6 +29,8 @@ enum Command {
     DivergenceHistory(harness_cmd::HistoryArgs),
     /// Check the thesis's quantitative claims and print a verdict and a number for each.
     Audit(harness_cmd::AuditArgs),
+    /// Accuracy against time: method × solver × tolerance × resolution on one scene.
+    Sweep(harness_cmd::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
         Command::Table1(a) => harness_cmd::table1(a),
         Command::DivergenceHistory(a) => harness_cmd::history(a),
         Command::Audit(a) => harness_cmd::audit(a),
+        Command::Sweep(a) => harness_cmd::sweep(a),
     };
     match out {
         Ok(()) => ExitCode::SUCCESS,

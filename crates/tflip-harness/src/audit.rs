@@ -129,7 +129,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     // 4. Divergence on the 5.3 comparison.
     let (pf, pfe) = history.peak();
     out.push(Claim {
-        claim: "5.3: max |∇·u| of the face + edge method is of order 1e-10, of the face method of order 1e1 (Figures 26–27)",
+        claim: "5.3: the maximum of abs(∇·u) is of order 1e-10 for the face + edge method and 1e1 for the face method (Figures 26–27)",
         verdict: if pfe <= 1e-8 && pf >= 1e-1 { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: format!("over {} frames: face + edge peak {pfe:.2e}, face peak {pf:.2e}", history.face.frames),
     });

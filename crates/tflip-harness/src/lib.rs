@@ -5,6 +5,8 @@
 //! * [`experiments`]: Table 1 of the thesis, with the scene file of each row.
 //! * [`history`]: Figures 26–27, per-frame max and sum of |∇·u| for both methods.
 //! * [`audit`]: the thesis's quantitative claims, each with a verdict and a number.
+//! * [`sweep`]: accuracy against time over method × solver × tolerance × resolution.
+//! * [`table1`]: Table 1 reproduced on this machine.
 pub mod audit;
 pub mod experiments;
 pub mod history;
@@ -12,4 +14,5 @@ pub mod machine;
 pub mod plot;
 pub mod runner;
 pub mod study;
+pub mod sweep;
 pub mod table1;

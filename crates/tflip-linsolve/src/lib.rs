@@ -13,6 +13,7 @@ mod ilu;
 mod kernels;
 mod krylov;
 mod lu;
+mod reference;
 
 pub use csr::CsrMatrix;
 pub use error::{SolveError, SolveInfo};
@@ -20,6 +21,7 @@ pub use ilu::{Ic0, Ilu0};
 pub use kernels::{dot, norm2};
 pub use krylov::{Bicgstab, Pcg, PcgPreconditioner};
 pub use lu::SparseLu;
+pub use reference::ReferenceChecked;
 
 use serde::{Deserialize, Serialize};
 
@@ -102,4 +104,14 @@ pub(crate) fn check_inputs(a: &CsrMatrix, b: &[f64], x: &[f64]) -> Result<(), So
         return Err(SolveError::NonFinite { iteration: 0 });
     }
     Ok(())
+}
+
+/// A shared solver (so a caller can keep a handle, e.g. to a [`ReferenceChecked`]).
+impl<T: LinearSolver> LinearSolver for std::sync::Arc<T> {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+    fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        (**self).solve(a, b, x)
+    }
 }

@@ -46,6 +46,12 @@ pub fn initial_fluid_cells(scene: &Scene) -> Vec<Cell> {
 
 /// Build the state and the stage list. Only enabled effects become stages.
 pub fn build(scene: Scene) -> Simulation {
+    let solver = scene.solver.build(scene.solver_params);
+    build_with_solver(scene, solver)
+}
+
+/// [`build`] with a given pressure solver instead of the scene's.
+pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSolver>) -> Simulation {
     let solids = solid_cells(&scene);
     let dims = solids.dims;
     let tensors = build_tensor_field(&scene);
@@ -104,7 +110,7 @@ pub fn build(scene: Scene) -> Simulation {
     }
     stages.push(Box::new(Project {
         backend: ProjectionMethod::from(method).backend(),
-        solver: scene.solver.build(scene.solver_params),
+        solver,
     }));
     stages.push(Box::new(GridToParticles { alpha: scene.alpha }));
     let deflection = scene.tensor_advection.then(|| Deflection::new(&state.tensors, &state.solids));

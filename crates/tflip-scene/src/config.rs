@@ -476,3 +476,60 @@ impl SceneFile {
         })
     }
 }
+
+impl Scene {
+    /// The same scene on a grid `factor` times finer or coarser: sizes, boxes, layer
+    /// indices, circular-field centres and k ranges, tube ranges and radii and the radial
+    /// centre scale with it (rounded to cells); the paraboloid is defined by the grid
+    /// already. Δt is kept (the sweep varies resolution at fixed Δt).
+    pub fn scaled(&self, factor: f64) -> Scene {
+        let si = |v: i64| (v as f64 * factor).round() as i64;
+        let s3 = |v: [i64; 3]| v.map(si);
+        let sbox = |b: &CellBox| {
+            let mut n = CellBox { min: s3(b.min), max: s3(b.max) };
+            for d in 0..3 {
+                n.max[d] = n.max[d].max(n.min[d] + 1);
+            }
+            n
+        };
+        let mut s = self.clone();
+        s.size = self.size.map(|v| ((v as f64 * factor).round() as usize).max(3));
+        s.blocks = self.blocks.iter().map(sbox).collect();
+        s.solids = self.solids.iter().map(sbox).collect();
+        for e in s.emitters.iter_mut() {
+            e.region = sbox(&e.region);
+            e.rate *= factor.powi(3);
+        }
+        if let Some(r) = s.radial.as_mut() {
+            r.centre = r.centre.map(|v| v * factor);
+        }
+        s.rules = self
+            .rules
+            .iter()
+            .map(|r| match r {
+                Rule::Box { min, max, tensor, region } => {
+                    let b = sbox(&CellBox { min: *min, max: *max });
+                    Rule::Box { min: b.min, max: b.max, tensor: *tensor, region: *region }
+                }
+                Rule::Circular { centre, k_min, k_max, eigenvalues, region } => Rule::Circular {
+                    centre: centre.map(|v| v * factor),
+                    k_min: si(*k_min),
+                    k_max: si(*k_max).max(si(*k_min)),
+                    eigenvalues: *eigenvalues,
+                    region: *region,
+                },
+                Rule::Tubes { k_min, k_max, background, count, radius, angles, seed } => Rule::Tubes {
+                    k_min: si(*k_min),
+                    k_max: si(*k_max),
+                    background: *background,
+                    count: *count,
+                    radius: radius * factor,
+                    angles: *angles,
+                    seed: *seed,
+                },
+                Rule::Paraboloid { .. } => r.clone(),
+            })
+            .collect();
+        s
+    }
+}

@@ -7,7 +7,7 @@ mod build;
 mod config;
 mod fields;
 
-pub use build::{build, Simulation};
+pub use build::{build, build_with_solver, Simulation};
 pub use config::*;
 pub use fields::build_tensor_field;
 
