@@ -140,3 +140,42 @@ pub fn sweep(a: SweepArgs) -> Result<(), String> {
     println!("{md}\nwrote {}/sweep.md and pareto.png", a.out.display());
     Ok(())
 }
+
+#[derive(Args)]
+pub struct DesignArgs {
+    /// λ3 whose flux is the target.
+    #[arg(long, default_value_t = 0.3)]
+    target_lambda3: f64,
+    /// Starting λ3.
+    #[arg(long, default_value_t = 0.02)]
+    start: f64,
+    #[arg(long, default_value_t = 20)]
+    iterations: usize,
+    /// face-edge or faces-only.
+    #[arg(long, default_value = "face-edge")]
+    method: Method,
+}
+
+pub fn design_layer(a: DesignArgs) -> Result<(), String> {
+    if !matches!(a.method, Method::FaceEdge | Method::FacesOnly) {
+        return Err(format!("--method must be face-edge or faces-only (tensor gradients need D∘G), got {}", a.method));
+    }
+    for (k, v) in [("--target-lambda3", a.target_lambda3), ("--start", a.start)] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(format!("{k} must be positive, got {v}"));
+        }
+    }
+    let solver = SolverKind::SparseLu.build(tflip_linsolve::SolverParams::default());
+    let p = tflip_adjoint::design::LayerProblem::new(a.method);
+    let (target, steps) = tflip_adjoint::design::design(&p, a.target_lambda3, a.start, a.iterations, solver.as_ref()).map_err(|e| e.to_string())?;
+    println!("target flux {target:.12e} (λ3 = {}), method {}, Gauss–Newton in ln λ3\n", a.target_lambda3, a.method);
+    println!("| it | λ3 | flux | loss | dL/dλ3 adjoint | dL/dλ3 central diff. | rel. diff |");
+    println!("|---|---|---|---|---|---|---|");
+    for s in &steps {
+        let rel = if s.grad_fd != 0.0 { ((s.grad_adjoint - s.grad_fd) / s.grad_fd).abs() } else { 0.0 };
+        println!("| {} | {:.10} | {:.10e} | {:.3e} | {:.6e} | {:.6e} | {rel:.1e} |", s.iteration, s.lambda3, s.flux, s.loss, s.grad_adjoint, s.grad_fd);
+    }
+    let last = steps.last().ok_or("no iterations")?;
+    println!("\nλ3 = {:.10} after {} iterations (target {})", last.lambda3, steps.len(), a.target_lambda3);
+    Ok(())
+}

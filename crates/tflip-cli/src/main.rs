@@ -31,6 +31,8 @@ enum Command {
     Audit(harness_cmd::AuditArgs),
     /// Accuracy against time: method × solver × tolerance × resolution on one scene.
     Sweep(harness_cmd::SweepArgs),
+    /// Tensor design: gradient descent on λ3 of a planar layer to reach a target flux.
+    DesignLayer(harness_cmd::DesignArgs),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +45,7 @@ fn main() -> ExitCode {
         Command::DivergenceHistory(a) => harness_cmd::history(a),
         Command::Audit(a) => harness_cmd::audit(a),
         Command::Sweep(a) => harness_cmd::sweep(a),
+        Command::DesignLayer(a) => harness_cmd::design_layer(a),
     };
     match out {
         Ok(()) => ExitCode::SUCCESS,

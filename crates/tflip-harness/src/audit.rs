@@ -157,6 +157,23 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
         verdict: if all { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: if all { "all ten rows match".into() } else { rows.trim_end_matches("; ").to_string() },
     });
+    // 7. Sensitivity (issue 6; not a claim of the thesis): flux through a planar layer vs λ3.
+    let lu = tflip_linsolve::SolverKind::SparseLu.build(tflip_linsolve::SolverParams::default());
+    let p = tflip_adjoint::design::LayerProblem::new(Method::FaceEdge);
+    let mut rows = String::new();
+    let mut agree = true;
+    for l3 in [0.01, 0.1, 1.0] {
+        let (f, df) = p.flux(l3, lu.as_ref()).map_err(|e| e.to_string())?;
+        let h = 1e-6 * l3;
+        let fd = (p.flux(l3 + h, lu.as_ref()).map_err(|e| e.to_string())?.0 - p.flux(l3 - h, lu.as_ref()).map_err(|e| e.to_string())?.0) / (2.0 * h);
+        agree &= ((df - fd) / fd).abs() < 1e-5;
+        write!(rows, "λ3 = {l3}: F = {f:.5}, dF/dλ3 = {df:.5e} (central diff. {fd:.5e}); ").unwrap();
+    }
+    out.push(Claim {
+        claim: "(sensitivity, not a thesis claim) the flux through a planar layer after one projection responds smoothly to λ3; adjoint = finite differences",
+        verdict: if agree { Verdict::Holds } else { Verdict::DoesNotHold },
+        measured: rows.trim_end_matches("; ").to_string(),
+    });
     Ok(out)
 }
 

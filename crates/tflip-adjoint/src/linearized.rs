@@ -1,0 +1,224 @@
+use nalgebra::Matrix3;
+use tflip_grid::{Axis, CellClass, CellClasses, EdgeField, FaceField, StaggeredVelocity, TensorField};
+use tflip_linsolve::{CsrMatrix, LinearSolver, SolveError};
+use tflip_ops::divergence::surface_terms;
+use tflip_ops::gradient::{raw_gradient_each, t_gradient_each};
+use tflip_ops::{CellView, ComponentStatus, Method, OpContext, Point};
+use tflip_projection::assemble;
+
+/// The projection of one configuration as explicit sparse operators.
+pub struct Linearized {
+    pub method: Method,
+    /// Stored components in storage order (faces x, y, z; edges along x, y, z, two slots).
+    pub rows: Vec<(Point, Axis, ComponentStatus)>,
+    /// T-gradient: rows × cells (zero rows for non-free components).
+    pub g: CsrMatrix,
+    /// Divergence: fluid unknowns × rows.
+    pub d: CsrMatrix,
+    /// The assembled system matrix `A = −D G` (fluid unknowns).
+    pub a: CsrMatrix,
+    pub unknown_cell: Vec<usize>,
+    pub num_cells: usize,
+    /// ρ/Δt, which converts p̃ to pressure (Pa).
+    pub rho_over_dt: f64,
+}
+
+/// Gradients of a scalar loss.
+pub struct Gradients {
+    /// ∂L/∂u in storage order.
+    pub velocity: Vec<f64>,
+    /// ∂L/∂T per cell (full 3x3; symmetric perturbations combine `[a][b] + [b][a]`).
+    pub tensor: Vec<Matrix3<f64>>,
+}
+
+fn row_layout(dims: &tflip_grid::GridDims, edges: bool) -> Vec<(Point, Axis)> {
+    let mut rows = Vec::new();
+    let faces = FaceField::zeros(*dims);
+    for a in Axis::ALL {
+        for idx in 0..faces.face_u[a.index()].len() {
+            rows.push((Point::Face { axis: a, at: faces.cell_of(a, idx) }, a));
+        }
+    }
+    if edges {
+        let e = EdgeField::zeros(*dims);
+        for along in Axis::ALL {
+            let (ca, cb) = along.others();
+            for comp in [ca, cb] {
+                for idx in 0..e.edge_u[along.index()][0].len() {
+                    rows.push((Point::Edge { along, at: e.cell_of(along, idx) }, comp));
+                }
+            }
+        }
+    }
+    rows
+}
+
+/// Flatten a velocity in storage order.
+pub fn flatten(v: &StaggeredVelocity) -> Vec<f64> {
+    let mut out: Vec<f64> = v.faces.face_u.iter().flatten().copied().collect();
+    if let Some(e) = &v.edges {
+        out.extend(e.edge_u.iter().flatten().flatten().copied());
+    }
+    out
+}
+
+impl Linearized {
+    pub fn new(method: Method, classes: &CellClasses, tensors: &TensorField, dt: f64, rho: f64) -> Linearized {
+        let ctx = OpContext::new(classes, tensors);
+        let dims = ctx.dims;
+        let layout = row_layout(&dims, method.uses_edges());
+        let mut index = std::collections::HashMap::with_capacity(layout.len());
+        for (i, (p, c)) in layout.iter().enumerate() {
+            index.insert((*p, *c), i);
+        }
+        let rows: Vec<(Point, Axis, ComponentStatus)> = layout.iter().map(|(p, c)| (*p, *c, p.status(&ctx, *c))).collect();
+        let g_rows: Vec<Vec<(usize, f64)>> = rows
+            .iter()
+            .map(|(p, c, st)| {
+                let mut r = Vec::new();
+                if *st == ComponentStatus::Free {
+                    t_gradient_each(method, &ctx, p, *c, &mut |cell, w| {
+                        if let Some(i) = dims.try_index(cell) {
+                            r.push((i, w));
+                        }
+                    });
+                }
+                r
+            })
+            .collect();
+        let g = CsrMatrix::from_rows(dims.num_cells(), g_rows);
+        let sys = assemble(method, &ctx);
+        let d_rows: Vec<Vec<(usize, f64)>> = sys
+            .unknown_cell
+            .iter()
+            .map(|&ci| {
+                let c = dims.cell(ci);
+                let (terms, n) = surface_terms(method, dims.h, c);
+                terms[..n].iter().filter(|t| t.active(&ctx)).map(|t| (index[&(t.point, t.comp)], t.coef)).collect()
+            })
+            .collect();
+        let d = CsrMatrix::from_rows(rows.len(), d_rows);
+        Linearized { method, rows, g, d, a: sys.matrix, unknown_cell: sys.unknown_cell, num_cells: dims.num_cells(), rho_over_dt: rho / dt }
+    }
+
+    /// `max |A − (−D G)|` over fluid columns: 0 up to round-off for consistent methods.
+    pub fn composition_error(&self) -> f64 {
+        let mut pos = vec![usize::MAX; self.num_cells];
+        for (u, &c) in self.unknown_cell.iter().enumerate() {
+            pos[c] = u;
+        }
+        let mut worst: f64 = 0.0;
+        for i in 0..self.d.nrows {
+            let mut row = std::collections::BTreeMap::new();
+            let (dc, dv) = self.d.row(i);
+            for (r, w) in dc.iter().zip(dv) {
+                let (gc, gv) = self.g.row(*r);
+                for (c, x) in gc.iter().zip(gv) {
+                    if pos[*c] != usize::MAX {
+                        *row.entry(pos[*c]).or_insert(0.0) -= w * x;
+                    }
+                }
+            }
+            let (ac, av) = self.a.row(i);
+            for (j, x) in ac.iter().zip(av) {
+                worst = worst.max((x - row.get(j).copied().unwrap_or(0.0)).abs());
+            }
+            for (j, x) in &row {
+                if ac.binary_search(j).is_err() {
+                    worst = worst.max(x.abs());
+                }
+            }
+        }
+        worst
+    }
+
+    fn neumann_mask(&self, u: &[f64]) -> Vec<f64> {
+        u.iter().zip(&self.rows).map(|(v, (_, _, st))| if *st == ComponentStatus::Neumann { 0.0 } else { *v }).collect()
+    }
+
+    /// The projection: returns (u', p̃ per unknown).
+    pub fn forward(&self, u: &[f64], solver: &dyn LinearSolver) -> Result<(Vec<f64>, Vec<f64>), SolveError> {
+        let nu = self.neumann_mask(u);
+        let mut du = vec![0.0; self.d.nrows];
+        self.d.mul_vec(&nu, &mut du);
+        let b: Vec<f64> = du.iter().map(|v| -v).collect();
+        let mut p = vec![0.0; b.len()];
+        solver.solve(&self.a, &b, &mut p)?;
+        let full = self.scatter(&p);
+        let mut gp = vec![0.0; self.rows.len()];
+        self.g.mul_vec(&full, &mut gp);
+        Ok((nu.iter().zip(&gp).map(|(a, b)| a - b).collect(), p))
+    }
+
+    fn scatter(&self, p: &[f64]) -> Vec<f64> {
+        let mut full = vec![0.0; self.num_cells];
+        for (u, &c) in self.unknown_cell.iter().enumerate() {
+            full[c] = p[u];
+        }
+        full
+    }
+
+    /// The adjoint variable λ and `w = ḡ + Dᵀ λ` for `ḡ = ∂L/∂u'`, `p̄ = ∂L/∂p` (Pa).
+    fn adjoint(&self, gbar: &[f64], pbar: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
+        let gt = self.g.transpose();
+        let mut gtg = vec![0.0; self.num_cells];
+        gt.mul_vec(gbar, &mut gtg);
+        let rhs: Vec<f64> = self.unknown_cell.iter().enumerate().map(|(u, &c)| gtg[c] - self.rho_over_dt * pbar[u]).collect();
+        let at = self.a.transpose();
+        let mut lambda = vec![0.0; rhs.len()];
+        solver.solve(&at, &rhs, &mut lambda)?;
+        let dt = self.d.transpose();
+        let mut dl = vec![0.0; self.rows.len()];
+        dt.mul_vec(&lambda, &mut dl);
+        Ok(gbar.iter().zip(&dl).map(|(a, b)| a + b).collect())
+    }
+
+    /// ∂L/∂u only (any method whose matrix the assembly gives).
+    pub fn vjp_velocity(&self, gbar: &[f64], pbar: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
+        Ok(self.neumann_mask(&self.adjoint(gbar, pbar, solver)?))
+    }
+
+    /// ∂L/∂u and ∂L/∂T at velocity `u` (consistent methods).
+    pub fn vjp(
+        &self,
+        classes: &CellClasses,
+        tensors: &TensorField,
+        u: &[f64],
+        gbar: &[f64],
+        pbar: &[f64],
+        solver: &dyn LinearSolver,
+    ) -> Result<Gradients, SolveError> {
+        assert!(self.method.is_consistent() && self.method != Method::Isotropic, "tensor gradients need a T-dependent consistent method");
+        let (_, p) = self.forward(u, solver)?;
+        let w = self.adjoint(gbar, pbar, solver)?;
+        let full = self.scatter(&p);
+        let ctx = OpContext::new(classes, tensors);
+        let dims = ctx.dims;
+        let mut dt = vec![Matrix3::zeros(); self.num_cells];
+        for ((point, comp, st), wr) in self.rows.iter().zip(&w) {
+            if *st != ComponentStatus::Free || *wr == 0.0 {
+                continue;
+            }
+            let mut grad = [0.0; 3];
+            for d in Axis::ALL {
+                raw_gradient_each(self.method, &ctx, point, d, &mut |c, x| {
+                    if let Some(i) = dims.try_index(c) {
+                        grad[d.index()] += x * full[i];
+                    }
+                });
+            }
+            let (cells, n) = point.incident();
+            for c in &cells[..n] {
+                if ctx.class(*c) == CellClass::Solid {
+                    continue;
+                }
+                if let Some(i) = dims.try_index(*c) {
+                    for d in 0..3 {
+                        dt[i][(comp.index(), d)] -= wr * grad[d] / n as f64;
+                    }
+                }
+            }
+        }
+        Ok(Gradients { velocity: self.neumann_mask(&w), tensor: dt })
+    }
+}
