@@ -86,8 +86,8 @@ fn compare_matrices(what: &str, r: &CsrMatrix, p: &CsrMatrix) {
     assert_eq!(r.nrows, p.nrows, "{what}: matrix sizes differ");
     let mut pattern_mismatch = 0;
     for i in 0..r.nrows {
-        let (rc, rv) = r.row(i);
-        let (pc, pv) = p.row(i);
+        let (rc, _) = r.row(i);
+        let (pc, _) = p.row(i);
         let mut cols: Vec<usize> = rc.iter().chain(pc).copied().collect();
         cols.sort();
         cols.dedup();
@@ -99,7 +99,6 @@ fn compare_matrices(what: &str, r: &CsrMatrix, p: &CsrMatrix) {
                 pattern_mismatch += 1;
             }
         }
-        let _ = (rv, pv);
     }
     assert_eq!(pattern_mismatch, 0, "{what}: {pattern_mismatch} entries stored on one side only");
 }

@@ -3,22 +3,15 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use tflip::grid::{Cell, CellClass, CellClasses, GridDims, StaggeredVelocity, Tensor, TensorField};
 
-/// SplitMix64: tiny, seeded, reproducible.
-pub struct Rng(u64);
+/// The simulator's seeded generator, with the draws the tests need.
+pub struct Rng(tflip::sim::rng::Rng);
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        z ^ (z >> 31)
+        Rng(tflip::sim::rng::Rng::new(seed))
     }
     /// Uniform in [0, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.uniform()
     }
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.uniform()
