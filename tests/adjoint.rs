@@ -83,7 +83,7 @@ fn gradients_match_central_differences() {
         if name == "gain_6" || name == "planar_layer" {
             continue; // covered by the others: both axis-aligned and piecewise constant
         }
-        for method in [Method::FaceEdge, Method::FacesOnly] {
+        for method in [Method::FaceEdge, Method::FacesOnly, Method::FACE, Method::FACE_LITERAL] {
             let lin = Linearized::new(method, &classes, &field, DT, RHO);
             let u = flatten(&random_velocity(dims, method.uses_edges(), 4));
             let c: Vec<f64> = (0..u.len()).map(|_| rng.range(-1.0, 1.0)).collect();

@@ -12,9 +12,9 @@
 //!   (`n_m` incident cells, `∂_d p̃` the untensored gradient at point m), since
 //!   `T_m = mean of the incident tensors`. Solid cells carry T = I and get no gradient.
 //!
-//! The face method (chapter 3) is linear in `u` too but its matrix is not `−D G`, so only
-//! its velocity VJP is offered ([`Linearized::vjp_velocity`] works for every method whose
-//! matrix the assembly gives; the tensor VJP requires a consistent method).
+//! The face method (chapter 3) is linear in `u` too but its matrix is the Φ-mapped mask, not
+//! `−D G`: its tensor gradient is `−ḡ·dG p̃ + λᵀ dA p̃` with `dA` from the mask, which is
+//! linear in the six neighbours' tensors.
 pub mod design;
 mod linearized;
 

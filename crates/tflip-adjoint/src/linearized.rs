@@ -158,8 +158,8 @@ impl Linearized {
         full
     }
 
-    /// The adjoint variable λ and `w = ḡ + Dᵀ λ` for `ḡ = ∂L/∂u'`, `p̄ = ∂L/∂p` (Pa).
-    fn adjoint(&self, gbar: &[f64], pbar: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
+    /// The adjoint variable: `Aᵀ λ = Gᵀ ḡ − (ρ/Δt) p̄`.
+    fn adjoint_lambda(&self, gbar: &[f64], pbar: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
         let gt = self.g.transpose();
         let mut gtg = vec![0.0; self.num_cells];
         gt.mul_vec(gbar, &mut gtg);
@@ -167,6 +167,12 @@ impl Linearized {
         let at = self.a.transpose();
         let mut lambda = vec![0.0; rhs.len()];
         solver.solve(&at, &rhs, &mut lambda)?;
+        Ok(lambda)
+    }
+
+    /// `w = ḡ + Dᵀ λ` for `ḡ = ∂L/∂u'`, `p̄ = ∂L/∂p` (Pa).
+    fn adjoint(&self, gbar: &[f64], pbar: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
+        let lambda = self.adjoint_lambda(gbar, pbar, solver)?;
         let dt = self.d.transpose();
         let mut dl = vec![0.0; self.rows.len()];
         dt.mul_vec(&lambda, &mut dl);
@@ -178,7 +184,7 @@ impl Linearized {
         Ok(self.neumann_mask(&self.adjoint(gbar, pbar, solver)?))
     }
 
-    /// ∂L/∂u and ∂L/∂T at velocity `u` (consistent methods).
+    /// ∂L/∂u and ∂L/∂T at velocity `u` (every method but the T-independent isotropic one).
     pub fn vjp(
         &self,
         classes: &CellClasses,
@@ -188,9 +194,13 @@ impl Linearized {
         pbar: &[f64],
         solver: &dyn LinearSolver,
     ) -> Result<Gradients, SolveError> {
-        assert!(self.method.is_consistent() && self.method != Method::Isotropic, "tensor gradients need a T-dependent consistent method");
+        assert!(self.method != Method::Isotropic, "the isotropic projection does not depend on T");
         let (_, p) = self.forward(u, solver)?;
-        let w = self.adjoint(gbar, pbar, solver)?;
+        let w_full = self.adjoint(gbar, pbar, solver)?;
+        // dL = −ḡ·dG p̃ + λᵀ dA p̃. Consistent methods: dA = −D dG, so both terms are
+        // −(ḡ + Dᵀλ)·dG p̃. The face method's A is its Φ mask: handled separately below.
+        let face = matches!(self.method, Method::Face(_));
+        let w: Vec<f64> = if face { gbar.to_vec() } else { w_full.clone() };
         let full = self.scatter(&p);
         let ctx = OpContext::new(classes, tensors);
         let dims = ctx.dims;
@@ -219,6 +229,64 @@ impl Linearized {
                 }
             }
         }
-        Ok(Gradients { velocity: self.neumann_mask(&w), tensor: dt })
+        if let Method::Face(reading) = self.method {
+            self.face_matrix_term(&ctx, reading.mask_scale, &full, gbar, pbar, solver, &mut dt)?;
+        }
+        Ok(Gradients { velocity: self.neumann_mask(&w_full), tensor: dt })
+    }
+
+    /// `λᵀ dA p̃` for the face method: its mask is linear in the tensors of the six
+    /// neighbours of a cell, entry `T_N[a][·]` for the neighbour along axis a, so each
+    /// derivative is the mask of a block whose only tensor is the unit matrix `E_ad` at N.
+    #[allow(clippy::too_many_arguments)]
+    fn face_matrix_term(
+        &self,
+        ctx: &OpContext,
+        scale: tflip_ops::MaskScale,
+        p_full: &[f64],
+        gbar: &[f64],
+        pbar: &[f64],
+        solver: &dyn LinearSolver,
+        dt: &mut [Matrix3<f64>],
+    ) -> Result<(), SolveError> {
+        use tflip_ops::mask::{face_pulse_mask, fold_boundary, local_offset};
+        let lambda = self.adjoint_lambda(gbar, pbar, solver)?;
+        let dims = ctx.dims;
+        for (u, &ci) in self.unknown_cell.iter().enumerate() {
+            let c = dims.cell(ci);
+            for a in Axis::ALL {
+                for s in [-1i64, 1] {
+                    let mut nb = c;
+                    nb[a.index()] += s;
+                    let Some(ni) = dims.try_index(nb) else { continue };
+                    if ctx.class(nb) == CellClass::Solid {
+                        continue;
+                    }
+                    for d in 0..3 {
+                        let mut view = tflip_ops::BlockView::new(ctx, c);
+                        view.set_tensors(|x| {
+                            let mut m = Matrix3::zeros();
+                            if x == nb {
+                                m[(a.index(), d)] = 1.0;
+                            }
+                            m
+                        });
+                        let m = fold_boundary(&face_pulse_mask(&view, c, scale), ctx, c);
+                        let mut mp = 0.0;
+                        for (i, w) in m.iter().enumerate() {
+                            if *w != 0.0 {
+                                let o = local_offset(i);
+                                if let Some(k) = dims.try_index([c[0] + o[0], c[1] + o[1], c[2] + o[2]]) {
+                                    mp += w * p_full[k];
+                                }
+                            }
+                        }
+                        // A = −(folded mask): λ_u (dA p̃)_u = −λ_u (dm · p̃).
+                        dt[ni][(a.index(), d)] -= lambda[u] * mp;
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }

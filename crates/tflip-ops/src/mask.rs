@@ -82,11 +82,11 @@ fn composed_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
     m
 }
 
-/// Chapter 3: apply the T-Laplacian of eq. 3.6 (cell T-gradients of eq. 3.5 at the six
+/// Chapter 3 (linear in the six neighbours' tensors): apply the T-Laplacian of eq. 3.6 (cell T-gradients of eq. 3.5 at the six
 /// neighbours, from face values) to unit pulses on the 36 faces, and map face weights to
 /// cells with Φ (eq. 3.11): half to each incident cell inside the 3x3x3 block, all of it to
 /// the only one inside.
-fn face_pulse_mask(ctx: &OpContext, c: Cell, scale: MaskScale) -> [f64; 27] {
+pub fn face_pulse_mask(ctx: &impl CellView, c: Cell, scale: MaskScale) -> [f64; 27] {
     let h = ctx.h();
     let mut m = [0.0; 27];
     let in_block = |o: [i64; 3]| o.iter().all(|v| v.abs() <= 1);
@@ -131,7 +131,7 @@ fn face_pulse_mask(ctx: &OpContext, c: Cell, scale: MaskScale) -> [f64; 27] {
 /// Apply the cell boundary conditions to a mask: empty neighbours are dropped (Dirichlet
 /// `p = 0`, eq. 3.16) and solid neighbours' weights are added to the centre (the Neumann
 /// ghost `p_solid = p_centre`; a no-op for consistent methods, whose solid weights are 0).
-pub fn fold_boundary(mask: &[f64; 27], ctx: &OpContext, c: Cell) -> [f64; 27] {
+pub fn fold_boundary(mask: &[f64; 27], ctx: &impl CellView, c: Cell) -> [f64; 27] {
     let mut out = *mask;
     for i in 0..27 {
         if i == CENTRE {

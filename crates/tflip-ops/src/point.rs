@@ -94,6 +94,13 @@ impl BlockView {
         }
         BlockView { centre, h: ctx.dims.h, classes, tensors }
     }
+    /// Replace every tensor of the block (for derivatives of masks that are linear in them).
+    pub fn set_tensors(&mut self, f: impl Fn(Cell) -> Matrix3<f64>) {
+        for i in 0..27 {
+            let c = [self.centre[0] + (i / 9) as i64 - 1, self.centre[1] + ((i / 3) % 3) as i64 - 1, self.centre[2] + (i % 3) as i64 - 1];
+            self.tensors[i] = f(c);
+        }
+    }
     /// True when all 27 cells are fluid.
     pub fn all_fluid(&self) -> bool {
         self.classes.iter().all(|c| *c == CellClass::Fluid)
