@@ -180,3 +180,26 @@ fn layer_design_reaches_the_target() {
         }
     }
 }
+
+/// Reusing the forward LU factors for the adjoint (Aᵀ) gives the same gradients as the
+/// generic path, which solves the transposed matrix from scratch.
+#[test]
+fn factorization_reuse_gives_the_same_gradients() {
+    let (dims, classes) = small();
+    let (_, field) = hard_fields(dims, 5).remove(0);
+    for method in [Method::FaceEdge, Method::FACE] {
+        let generic = Linearized::new(method, &classes, &field, DT, RHO);
+        let factored = Linearized::new(method, &classes, &field, DT, RHO).with_lu().unwrap();
+        let u = flatten(&random_velocity(dims, method.uses_edges(), 6));
+        let c = flatten(&random_velocity(dims, method.uses_edges(), 7));
+        let e = vec![1e-3; generic.unknown_cell.len()];
+        let a = generic.vjp(&classes, &field, &u, &c, &e, lu().as_ref()).unwrap();
+        // The solver argument is ignored once factors are present: pass one that would fail.
+        let never = SolverKind::BicgstabIlu0.build(SolverParams { rel_tol: 1e-12, max_iters: 1 });
+        let b = factored.vjp(&classes, &field, &u, &c, &e, never.as_ref()).unwrap();
+        let dv = a.velocity.iter().zip(&b.velocity).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let dt = a.tensor.iter().zip(&b.tensor).map(|(x, y)| (x - y).amax()).fold(0.0, f64::max);
+        let scale = a.tensor.iter().map(|m| m.amax()).fold(0.0, f64::max);
+        assert!(dv <= 1e-10 && dt <= 1e-10 * scale, "{method}: velocity {dv:e}, tensor {dt:e}");
+    }
+}

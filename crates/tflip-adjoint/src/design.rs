@@ -74,7 +74,8 @@ impl LayerProblem {
     /// F(λ3) and dF/dλ3 (adjoint).
     pub fn flux(&self, lambda3: f64, solver: &dyn LinearSolver) -> Result<(f64, f64), SolveError> {
         let t = self.tensors(lambda3);
-        let lin = Linearized::new(self.method, &self.classes, &t, 0.01, 1.0);
+        // One LU factorization per λ3, reused by the forward and the adjoint solve.
+        let lin = Linearized::new(self.method, &self.classes, &t, 0.01, 1.0).with_lu()?;
         let (up, _) = lin.forward(&self.velocity, solver)?;
         let f: f64 = self.flux_rows.iter().map(|&r| up[r]).sum();
         let mut gbar = vec![0.0; up.len()];

@@ -21,6 +21,9 @@ pub struct Linearized {
     pub num_cells: usize,
     /// ρ/Δt, which converts p̃ to pressure (Pa).
     pub rho_over_dt: f64,
+    /// When set ([`Linearized::with_lu`]), forward and adjoint solves use these factors of
+    /// `A` (the adjoint through `Aᵀ` with the same factors) instead of the solver passed in.
+    pub lu: Option<tflip_linsolve::LuFactors>,
 }
 
 /// Gradients of a scalar loss.
@@ -98,7 +101,35 @@ impl Linearized {
             })
             .collect();
         let d = CsrMatrix::from_rows(rows.len(), d_rows);
-        Linearized { method, rows, g, d, a: sys.matrix, unknown_cell: sys.unknown_cell, num_cells: dims.num_cells(), rho_over_dt: rho / dt }
+        Linearized { method, rows, g, d, a: sys.matrix, unknown_cell: sys.unknown_cell, num_cells: dims.num_cells(), rho_over_dt: rho / dt, lu: None }
+    }
+
+    /// Factor `A` once; every later forward and adjoint solve reuses the factors.
+    pub fn with_lu(mut self) -> Result<Self, SolveError> {
+        self.lu = Some(tflip_linsolve::LuFactors::new(&self.a)?);
+        Ok(self)
+    }
+
+    fn solve_forward(&self, b: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
+        match &self.lu {
+            Some(f) => Ok(f.solve(b)),
+            None => {
+                let mut x = vec![0.0; b.len()];
+                solver.solve(&self.a, b, &mut x)?;
+                Ok(x)
+            }
+        }
+    }
+
+    fn solve_adjoint(&self, b: &[f64], solver: &dyn LinearSolver) -> Result<Vec<f64>, SolveError> {
+        match &self.lu {
+            Some(f) => Ok(f.solve_transpose(b)),
+            None => {
+                let mut x = vec![0.0; b.len()];
+                solver.solve(&self.a.transpose(), b, &mut x)?;
+                Ok(x)
+            }
+        }
     }
 
     /// `max |A − (−D G)|` over fluid columns: 0 up to round-off for consistent methods.
@@ -142,8 +173,7 @@ impl Linearized {
         let mut du = vec![0.0; self.d.nrows];
         self.d.mul_vec(&nu, &mut du);
         let b: Vec<f64> = du.iter().map(|v| -v).collect();
-        let mut p = vec![0.0; b.len()];
-        solver.solve(&self.a, &b, &mut p)?;
+        let p = self.solve_forward(&b, solver)?;
         let full = self.scatter(&p);
         let mut gp = vec![0.0; self.rows.len()];
         self.g.mul_vec(&full, &mut gp);
@@ -164,10 +194,7 @@ impl Linearized {
         let mut gtg = vec![0.0; self.num_cells];
         gt.mul_vec(gbar, &mut gtg);
         let rhs: Vec<f64> = self.unknown_cell.iter().enumerate().map(|(u, &c)| gtg[c] - self.rho_over_dt * pbar[u]).collect();
-        let at = self.a.transpose();
-        let mut lambda = vec![0.0; rhs.len()];
-        solver.solve(&at, &rhs, &mut lambda)?;
-        Ok(lambda)
+        self.solve_adjoint(&rhs, solver)
     }
 
     /// `w = ḡ + Dᵀ λ` for `ḡ = ∂L/∂u'`, `p̄ = ∂L/∂p` (Pa).

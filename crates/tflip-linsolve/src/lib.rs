@@ -20,7 +20,7 @@ pub use error::{SolveError, SolveInfo};
 pub use ilu::{Ic0, Ilu0};
 pub use kernels::{dot, norm2};
 pub use krylov::{Bicgstab, Pcg, PcgPreconditioner};
-pub use lu::SparseLu;
+pub use lu::{LuFactors, SparseLu};
 pub use reference::ReferenceChecked;
 
 use serde::{Deserialize, Serialize};

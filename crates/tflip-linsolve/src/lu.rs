@@ -51,3 +51,41 @@ impl LinearSolver for SparseLu {
         Ok(SolveInfo { iterations: 0, rel_residual: rel })
     }
 }
+
+/// A sparse LU factorization kept for repeated solves with `A` and `Aᵀ` (the adjoint reuses
+/// the factorization of the forward solve).
+pub struct LuFactors {
+    n: usize,
+    lu: faer::sparse::linalg::solvers::Lu<usize, f64>,
+}
+
+impl LuFactors {
+    pub fn new(a: &CsrMatrix) -> Result<LuFactors, SolveError> {
+        if a.nrows != a.ncols {
+            return Err(SolveError::Dimension(format!("matrix {}x{}", a.nrows, a.ncols)));
+        }
+        let mut trip = Vec::with_capacity(a.nnz());
+        for i in 0..a.nrows {
+            let (c, v) = a.row(i);
+            for (j, val) in c.iter().zip(v) {
+                trip.push(Triplet::new(i, *j, *val));
+            }
+        }
+        let m = SparseColMat::<usize, f64>::try_new_from_triplets(a.nrows, a.nrows, &trip)
+            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        let lu = m.sp_lu().map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        Ok(LuFactors { n: a.nrows, lu })
+    }
+    /// `A x = b`.
+    pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let rhs = Col::<f64>::from_fn(self.n, |i| b[i]);
+        let x = self.lu.solve(&rhs);
+        (0..self.n).map(|i| x[i]).collect()
+    }
+    /// `Aᵀ x = b` with the same factors.
+    pub fn solve_transpose(&self, b: &[f64]) -> Vec<f64> {
+        let rhs = Col::<f64>::from_fn(self.n, |i| b[i]);
+        let x = self.lu.solve_transpose(&rhs);
+        (0..self.n).map(|i| x[i]).collect()
+    }
+}
