@@ -4,7 +4,7 @@
 mod common;
 use common::{box_classes, hard_fields, random_velocity, Rng};
 use nalgebra::Matrix3;
-use tflip::grid::{CellClasses, GridDims, Tensor, TensorField};
+use tflip::grid::{CellClasses, GridDims, Tensor};
 use tflip::linsolve::{SolverKind, SolverParams};
 use tflip::ops::Method;
 use tflip::projection::{ProjectionBackend, ProjectionSettings, StencilProjection};
