@@ -16,6 +16,12 @@ fn staggered_shape(dims: &GridDims, plus_one: [bool; 3]) -> [usize; 3] {
     [0, 1, 2].map(|a| n[a] + plus_one[a] as usize)
 }
 
+/// Coordinates of linear index `idx` in an array of `shape` (x fastest).
+#[inline]
+pub fn staggered_cell(shape: [usize; 3], idx: usize) -> Cell {
+    [(idx % shape[0]) as i64, ((idx / shape[0]) % shape[1]) as i64, (idx / (shape[0] * shape[1])) as i64]
+}
+
 #[inline]
 fn staggered_index(shape: [usize; 3], c: Cell) -> Option<usize> {
     if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < shape[a]) {
@@ -50,8 +56,7 @@ impl FaceField {
     }
     /// Face coordinates of a linear index of `face_u[a]`.
     pub fn cell_of(&self, a: Axis, idx: usize) -> Cell {
-        let s = Self::shape_of(&self.dims, a);
-        [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64]
+        staggered_cell(Self::shape_of(&self.dims, a), idx)
     }
     #[inline]
     pub fn get(&self, a: Axis, c: Cell) -> f64 {
@@ -95,8 +100,7 @@ impl EdgeField {
         staggered_index(Self::shape_of(&self.dims, e), c)
     }
     pub fn cell_of(&self, e: Axis, idx: usize) -> Cell {
-        let s = Self::shape_of(&self.dims, e);
-        [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64]
+        staggered_cell(Self::shape_of(&self.dims, e), idx)
     }
     /// Slot (0 or 1) of component `comp` at an edge parallel to `e`; `None` if `comp == e`.
     #[inline]

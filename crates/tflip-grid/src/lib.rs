@@ -14,5 +14,5 @@ mod tensor;
 
 pub use cells::{CellClass, CellClasses};
 pub use dims::{offset, Axis, Cell, GridDims};
-pub use fields::{EdgeField, FaceField, StaggeredVelocity};
+pub use fields::{staggered_cell, EdgeField, FaceField, StaggeredVelocity};
 pub use tensor::{Tensor, TensorError, TensorField, WestinMeasures};

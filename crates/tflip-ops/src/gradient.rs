@@ -101,10 +101,3 @@ pub fn raw_gradient(method: Method, ctx: &impl CellView, point: &Point) -> [LinF
         f
     })
 }
-
-/// Component `comp` of the T-gradient at a point, as a linear form.
-pub fn t_gradient(method: Method, ctx: &impl CellView, point: &Point, comp: Axis) -> LinForm {
-    let mut f = LinForm::new();
-    t_gradient_each(method, ctx, point, comp, &mut |c, w| f.push(c, w));
-    f
-}

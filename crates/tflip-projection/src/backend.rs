@@ -36,8 +36,6 @@ pub struct ProjectionReport {
     pub div_before: DivergenceStats,
     pub div_after: DivergenceStats,
     pub solve: SolveInfo,
-    /// `max|a_ij − a_ji| / max|a_ij|` of the assembled matrix.
-    pub asymmetry: f64,
     pub num_unknowns: usize,
     pub nnz: usize,
     pub timings: Timings,
@@ -193,7 +191,6 @@ impl ProjectionBackend for StencilProjection {
             div_before,
             div_after,
             solve,
-            asymmetry: sys.matrix.asymmetry(),
             num_unknowns: sys.num_unknowns(),
             nnz: sys.matrix.nnz(),
             timings: Timings {

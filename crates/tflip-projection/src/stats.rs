@@ -53,8 +53,7 @@ pub(crate) fn for_each_component(
     for a in Axis::ALL {
         let s = shapes[a.index()];
         faces.face_u[a.index()].par_iter_mut().enumerate().for_each(|(idx, u)| {
-            let at = [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64];
-            let p = Point::Face { axis: a, at };
+            let p = Point::Face { axis: a, at: tflip_grid::staggered_cell(s, idx) };
             f(p.status(ctx, a), u, (p, a));
         });
     }
@@ -67,8 +66,7 @@ pub(crate) fn for_each_component(
             let (a, b) = along.others();
             for (slot, comp) in [(0, a), (1, b)] {
                 edges.edge_u[along.index()][slot].par_iter_mut().enumerate().for_each(|(idx, u)| {
-                    let at = [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64];
-                    let p = Point::Edge { along, at };
+                    let p = Point::Edge { along, at: tflip_grid::staggered_cell(s, idx) };
                     f(p.status(ctx, comp), u, (p, comp));
                 });
             }

@@ -26,8 +26,7 @@ pub fn add_acceleration(vel: &mut StaggeredVelocity, dt: f64, a: impl Fn([f64; 3
 
 /// Position (m) of sample `idx` of a lattice.
 pub fn position(l: &Lattice, idx: usize) -> [f64; 3] {
-    let s = l.shape;
-    let c = [idx % s[0], (idx / s[0]) % s[1], idx / (s[0] * s[1])];
+    let c = tflip_grid::staggered_cell(l.shape, idx);
     [0, 1, 2].map(|d| (c[d] as f64 + l.offset[d]) * l.h)
 }
 
