@@ -76,13 +76,14 @@ impl LayerProblem {
         let t = self.tensors(lambda3);
         // One LU factorization per λ3, reused by the forward and the adjoint solve.
         let lin = Linearized::new(self.method, &self.classes, &t, 0.01, 1.0).with_lu()?;
-        let (up, _) = lin.forward(&self.velocity, solver)?;
-        let f: f64 = self.flux_rows.iter().map(|&r| up[r]).sum();
-        let mut gbar = vec![0.0; up.len()];
+        // The loss is linear in u', so ḡ is known before the forward pass: one vjp call
+        // does the forward solve (u') and the adjoint solve.
+        let mut gbar = vec![0.0; self.velocity.len()];
         for &r in &self.flux_rows {
             gbar[r] = 1.0;
         }
         let g = lin.vjp(&self.classes, &t, &self.velocity, &gbar, &vec![0.0; lin.unknown_cell.len()], solver)?;
+        let f: f64 = self.flux_rows.iter().map(|&r| g.projected[r]).sum();
         let dims = self.classes.dims;
         let df: f64 = dims.cells().filter(|c| c[2] == LAYER_K).map(|c| g.tensor[dims.index(c)][(2, 2)]).sum();
         Ok((f, df))

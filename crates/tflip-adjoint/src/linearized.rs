@@ -32,6 +32,8 @@ pub struct Gradients {
     pub velocity: Vec<f64>,
     /// ∂L/∂T per cell (full 3x3; symmetric perturbations combine `[a][b] + [b][a]`).
     pub tensor: Vec<Matrix3<f64>>,
+    /// The projected velocity `u'` of the forward pass the gradients were taken at.
+    pub projected: Vec<f64>,
 }
 
 fn row_layout(dims: &tflip_grid::GridDims, edges: bool) -> Vec<(Point, Axis)> {
@@ -222,7 +224,7 @@ impl Linearized {
         solver: &dyn LinearSolver,
     ) -> Result<Gradients, SolveError> {
         assert!(self.method != Method::Isotropic, "the isotropic projection does not depend on T");
-        let (_, p) = self.forward(u, solver)?;
+        let (projected, p) = self.forward(u, solver)?;
         let w_full = self.adjoint(gbar, pbar, solver)?;
         // dL = −ḡ·dG p̃ + λᵀ dA p̃. Consistent methods: dA = −D dG, so both terms are
         // −(ḡ + Dᵀλ)·dG p̃. The face method's A is its Φ mask: handled separately below.
@@ -259,7 +261,7 @@ impl Linearized {
         if let Method::Face(reading) = self.method {
             self.face_matrix_term(&ctx, reading.mask_scale, &full, gbar, pbar, solver, &mut dt)?;
         }
-        Ok(Gradients { velocity: self.neumann_mask(&w_full), tensor: dt })
+        Ok(Gradients { velocity: self.neumann_mask(&w_full), tensor: dt, projected })
     }
 
     /// `λᵀ dA p̃` for the face method: its mask is linear in the tensors of the six
