@@ -137,11 +137,11 @@ fn fluid_at_rest_stays_at_rest_without_gravity() {
 #[test]
 fn pipeline_lists_exactly_the_enabled_stages() {
     let sim = build(&scene_text("face-edge", "", ""));
-    assert_eq!(sim.pipeline.stage_names(), ["p2g", "classify", "save-grid", "projection", "g2p", "advect"]);
+    assert_eq!(sim.pipeline.stage_names(), ["sort", "p2g", "classify", "save-grid", "projection", "g2p", "advect"]);
     let sim = build(&scene_text("face", "gravity = [0.0, 0.0, -10.0]\nsurface_condition = true\ntensor_advection = true\ntop_push = 100.0\nradial = { centre = [7.0, 6.0, 6.0], strength = 10.0 }", ""));
     assert_eq!(
         sim.pipeline.stage_names(),
-        ["p2g", "classify", "save-grid", "gravity", "radial-force", "top-push", "surface-eta", "projection", "g2p", "advect-tensor"]
+        ["sort", "p2g", "classify", "save-grid", "gravity", "radial-force", "top-push", "surface-eta", "projection", "g2p", "advect-tensor"]
     );
 }
 
@@ -260,4 +260,20 @@ fn published_scenes_load_with_the_published_particle_counts() {
         n += 1;
     }
     assert_eq!(n, 17, "one scene per published experiment and variant");
+}
+
+/// The warm start changes how the solver gets there, not where: warm and cold runs agree to
+/// the solver tolerance's effect, and the warm one needs fewer iterations in all.
+#[test]
+fn warm_started_solves_give_the_same_flow_with_fewer_iterations() {
+    let text = scene_text("face-edge", FULL, ANISO);
+    let cold_text = text.replace("tolerance = 1e-11", "tolerance = 1e-11\nwarm_start = false");
+    let (mut warm, mut cold) = (build(&text), build(&cold_text));
+    let (mw, mc) = (run(&mut warm, 12), run(&mut cold, 12));
+    let its = |m: &[StepMetrics]| m.iter().map(|m| m.solver_iterations).sum::<usize>();
+    assert!(its(&mw) < its(&mc), "warm {} vs cold {} iterations", its(&mw), its(&mc));
+    let (pw, pc) = (&warm.state.particles, &cold.state.particles);
+    assert_eq!(pw.len(), pc.len());
+    let worst = pw.x.iter().zip(&pc.x).flat_map(|(a, b)| (0..3).map(move |d| (a[d] - b[d]).abs())).fold(0.0, f64::max);
+    assert!(worst < 1e-6, "warm and cold particle positions differ by {worst:e} m");
 }

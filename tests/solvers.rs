@@ -116,3 +116,30 @@ fn dimension_mismatch_is_reported() {
         assert!(matches!(out, Err(SolveError::Dimension(_))), "{}: got {out:?}", k.name());
     }
 }
+
+/// A warm start converges to the same solution, from the exact solution in no iteration,
+/// from a nearby guess in fewer iterations than from zero; a non-finite guess is ignored.
+#[test]
+fn warm_start_reaches_the_same_solution_with_fewer_iterations() {
+    let dims = GridDims::new([12, 12, 12], 1.0);
+    let field = TensorField::identity(dims);
+    for (method, kind) in [(Method::FaceEdge, SolverKind::BicgstabIlu0), (Method::Isotropic, SolverKind::PcgIc0)] {
+        let a = system(method, &field, dims);
+        let b = rhs(a.nrows, 5);
+        let s = kind.build(SolverParams { rel_tol: 1e-10, max_iters: 5000 });
+        let mut cold = vec![0.0; a.nrows];
+        let c = s.solve(&a, &b, &mut cold).unwrap();
+        let mut exact = cold.clone();
+        let w0 = s.solve_from_guess(&a, &b, &mut exact).unwrap();
+        assert_eq!(w0.iterations, 0, "{method}: the converged solution needs no iteration");
+        let mut rng = Rng::new(8);
+        let mut near: Vec<f64> = cold.iter().map(|v| v * (1.0 + 1e-4 * rng.range(-1.0, 1.0))).collect();
+        let w = s.solve_from_guess(&a, &b, &mut near).unwrap();
+        assert!(w.iterations < c.iterations, "{method}: warm {} vs cold {} iterations", w.iterations, c.iterations);
+        assert!(w.rel_residual <= 1e-10 && rel_diff(&near, &cold) < 1e-6);
+        let mut bad = vec![f64::NAN; a.nrows];
+        let nb = s.solve_from_guess(&a, &b, &mut bad).unwrap();
+        assert_eq!(nb.iterations, c.iterations, "{method}: a NaN guess must fall back to the cold start");
+        assert_eq!(bad, cold);
+    }
+}

@@ -3,6 +3,8 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod bench;
+mod bench_step;
+mod export_cmd;
 mod fields;
 mod mask_cmd;
 mod harness_cmd;
@@ -21,6 +23,10 @@ enum Command {
     Mask(mask_cmd::MaskArgs),
     /// Time assembly and solve of each method × solver on all-fluid boxes.
     BenchProjection(bench::BenchArgs),
+    /// Per-stage throughput of a scene's step against the memory bandwidth measured in the same run.
+    BenchStep(bench_step::BenchStepArgs),
+    /// Write the T-Poisson system of one step (Matrix Market matrix and rhs, unknown → cell).
+    ExportSystem(export_cmd::ExportArgs),
     /// Run a scene: VTK output per frame, a .pvd index, per-step CSV metrics.
     Run(run_cmd::RunArgs),
     /// Reproduce Table 1: each experiment at its published size, timed here.
@@ -40,6 +46,8 @@ fn main() -> ExitCode {
     let out = match cli.command {
         Command::Mask(a) => mask_cmd::run(a),
         Command::BenchProjection(a) => bench::run(a),
+        Command::BenchStep(a) => bench_step::run(a),
+        Command::ExportSystem(a) => export_cmd::run(a),
         Command::Run(a) => run_cmd::run(a),
         Command::Table1(a) => harness_cmd::table1(a),
         Command::DivergenceHistory(a) => harness_cmd::history(a),

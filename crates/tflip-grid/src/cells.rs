@@ -57,6 +57,22 @@ impl CellClasses {
         let i = self.dims.index(c);
         self.classes[i] = class;
     }
+    /// Smallest and largest cell coordinates of the cells of `class` (inclusive), `None` if
+    /// there are none.
+    pub fn bounding_box(&self, class: CellClass) -> Option<(Cell, Cell)> {
+        let mut lo = [i64::MAX; 3];
+        let mut hi = [i64::MIN; 3];
+        for (i, c) in self.classes.iter().enumerate() {
+            if *c == class {
+                let p = self.dims.cell(i);
+                for d in 0..3 {
+                    lo[d] = lo[d].min(p[d]);
+                    hi[d] = hi[d].max(p[d]);
+                }
+            }
+        }
+        (lo[0] <= hi[0]).then_some((lo, hi))
+    }
     pub fn count(&self, class: CellClass) -> usize {
         self.classes.iter().filter(|&&c| c == class).count()
     }

@@ -9,12 +9,7 @@
 //! `c`, `c − e_a`, `c − e_b`, `c − e_a − e_b`; along `a` and `b` the index runs `0..=n`.
 //! It stores the two components `(u_a, u_b)` (eq. 4.13, 4.15).
 use crate::dims::{Axis, Cell, GridDims};
-
-/// Shape of a staggered array: `n` plus one along each axis in `plus_one`.
-fn staggered_shape(dims: &GridDims, plus_one: [bool; 3]) -> [usize; 3] {
-    let n = dims.n();
-    [0, 1, 2].map(|a| n[a] + plus_one[a] as usize)
-}
+use crate::layout::{velocity_components, Lattice, Storage};
 
 /// Coordinates of linear index `idx` in an array of `shape` (x fastest).
 #[inline]
@@ -45,9 +40,7 @@ impl FaceField {
         FaceField { dims, face_u }
     }
     pub fn shape_of(dims: &GridDims, a: Axis) -> [usize; 3] {
-        let mut p = [false; 3];
-        p[a.index()] = true;
-        staggered_shape(dims, p)
+        Lattice::faces(dims, a).shape
     }
     /// Linear index of face `(a, c)` in `face_u[a]`, `None` outside.
     #[inline]
@@ -91,9 +84,7 @@ impl EdgeField {
         EdgeField { dims, edge_u }
     }
     pub fn shape_of(dims: &GridDims, e: Axis) -> [usize; 3] {
-        let mut p = [true; 3];
-        p[e.index()] = false;
-        staggered_shape(dims, p)
+        Lattice::edges(dims, e).shape
     }
     #[inline]
     pub fn index(&self, e: Axis, c: Cell) -> Option<usize> {
@@ -145,29 +136,27 @@ impl StaggeredVelocity {
     /// location in metres (cell `(i, j, k)` centred at `((i+½)h, (j+½)h, (k+½)h)`).
     pub fn from_fn(dims: GridDims, with_edges: bool, f: impl Fn([f64; 3], Axis) -> f64) -> Self {
         let mut v = Self::zeros(dims, with_edges);
-        let h = dims.h;
-        for a in Axis::ALL {
-            for idx in 0..v.faces.face_u[a.index()].len() {
-                let c = v.faces.cell_of(a, idx);
-                let mut x = [0, 1, 2].map(|d| (c[d] as f64 + 0.5) * h);
-                x[a.index()] -= 0.5 * h;
-                v.faces.face_u[a.index()][idx] = f(x, a);
-            }
-        }
-        if let Some(e) = v.edges.as_mut() {
-            for along in Axis::ALL {
-                let (a, b) = along.others();
-                for idx in 0..e.edge_u[along.index()][0].len() {
-                    let c = e.cell_of(along, idx);
-                    let mut x = [0, 1, 2].map(|d| (c[d] as f64 + 0.5) * h);
-                    x[a.index()] -= 0.5 * h;
-                    x[b.index()] -= 0.5 * h;
-                    e.edge_u[along.index()][0][idx] = f(x, a);
-                    e.edge_u[along.index()][1][idx] = f(x, b);
-                }
+        for c in velocity_components(&dims, with_edges) {
+            for (idx, u) in v.component_mut(c.storage).iter_mut().enumerate() {
+                *u = f(c.lattice.position(idx), c.comp);
             }
         }
         v
+    }
+    /// The stored array of one component (see [`velocity_components`]).
+    pub fn component(&self, s: Storage) -> &[f64] {
+        match s {
+            Storage::Face(a) => &self.faces.face_u[a.index()],
+            Storage::Edge { along, slot } => &self.edges.as_ref().expect("layout without edges").edge_u[along.index()][slot],
+        }
+    }
+    pub fn component_mut(&mut self, s: Storage) -> &mut [f64] {
+        match s {
+            Storage::Face(a) => &mut self.faces.face_u[a.index()],
+            Storage::Edge { along, slot } => {
+                &mut self.edges.as_mut().expect("layout without edges").edge_u[along.index()][slot]
+            }
+        }
     }
     /// Largest absolute difference between two velocities of the same layout.
     pub fn max_abs_diff(&self, other: &Self) -> f64 {

@@ -7,12 +7,17 @@
 //! * [`TensorField`]: one validated SPD 3x3 tensor per cell ([`Tensor`], thesis §2.2, eq. 2.1).
 //! * [`FaceField`] and [`EdgeField`]: MAC face velocities and the edge-extended MAC grid of
 //!   chapter 4 (each edge stores the two components of the plane it lies in).
+//! * [`layout`]: the staggered layout defined once — [`Lattice`] (shape, sample positions,
+//!   storage order), the stored components of a layout, and [`PointStencil`], the trilinear
+//!   weights of a point on every lattice.
 mod cells;
 mod dims;
 mod fields;
+pub mod layout;
 mod tensor;
 
 pub use cells::{CellClass, CellClasses};
 pub use dims::{offset, Axis, Cell, GridDims};
 pub use fields::{staggered_cell, EdgeField, FaceField, StaggeredVelocity};
+pub use layout::{Lattice, PointStencil};
 pub use tensor::{Tensor, TensorError, TensorField, WestinMeasures};

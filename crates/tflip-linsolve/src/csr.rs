@@ -59,6 +59,13 @@ impl CsrMatrix {
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.ncols);
         assert_eq!(y.len(), self.nrows);
+        if self.nnz() <= 8 * crate::kernels::SERIAL_MAX {
+            for (i, yi) in y.iter_mut().enumerate() {
+                let (c, v) = self.row(i);
+                *yi = c.iter().zip(v).map(|(cj, vj)| vj * x[*cj]).fold(0.0, |s, t| s + t);
+            }
+            return;
+        }
         y.par_chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| {
             for (k, yi) in yc.iter_mut().enumerate() {
                 let (c, v) = self.row(blk * SPMV_ROWS + k);

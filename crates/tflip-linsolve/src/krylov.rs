@@ -3,7 +3,7 @@ use crate::csr::CsrMatrix;
 use crate::error::{SolveError, SolveInfo};
 use crate::ilu::{Ic0, Ilu0};
 use crate::kernels::{all_finite, axpy, dot, norm2, zip3};
-use crate::check_inputs;
+use crate::{check_inputs, initial_residual};
 use crate::{LinearSolver, SolverParams};
 
 /// BiCGSTAB (van der Vorst 1992) with ILU(0) right preconditioning.
@@ -20,17 +20,26 @@ impl LinearSolver for Bicgstab {
         "bicgstab-ilu0"
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        self.run(a, b, x, false)
+    }
+    fn solve_from_guess(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        self.run(a, b, x, true)
+    }
+}
+
+impl Bicgstab {
+    fn run(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bool) -> Result<SolveInfo, SolveError> {
         check_inputs(a, b, x)?;
         let n = a.nrows;
-        x.iter_mut().for_each(|v| *v = 0.0);
         let nb = norm2(b);
         if nb == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
         }
         let m = Ilu0::new(a)?;
         let tol = self.params.rel_tol;
         let mut it = 0;
-        let mut r = b.to_vec();
+        let mut r = initial_residual(a, b, x, warm);
         let (mut p, mut v, mut y, mut s, mut z, mut t) =
             (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         loop {
@@ -146,11 +155,20 @@ impl LinearSolver for Pcg {
         }
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        self.run(a, b, x, false)
+    }
+    fn solve_from_guess(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        self.run(a, b, x, true)
+    }
+}
+
+impl Pcg {
+    fn run(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bool) -> Result<SolveInfo, SolveError> {
         check_inputs(a, b, x)?;
         let n = a.nrows;
-        x.iter_mut().for_each(|v| *v = 0.0);
         let nb = norm2(b);
         if nb == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
         }
         let prec = match self.precond {
@@ -167,7 +185,7 @@ impl LinearSolver for Pcg {
             }
         };
         let tol = self.params.rel_tol;
-        let mut r = b.to_vec();
+        let mut r = initial_residual(a, b, x, warm);
         let mut z = vec![0.0; n];
         let mut p = vec![0.0; n];
         let mut q = vec![0.0; n];

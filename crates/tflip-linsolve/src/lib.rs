@@ -45,6 +45,11 @@ pub trait LinearSolver: Send + Sync {
     fn name(&self) -> &'static str;
     /// Solve into `x` (its input is ignored; solves start from zero).
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError>;
+    /// Solve into `x` starting from the guess held in `x` (a warm start). Iterative solvers
+    /// use it and stop on the same true-residual test; the default ignores it.
+    fn solve_from_guess(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        self.solve(a, b, x)
+    }
 }
 
 /// The registered solvers.
@@ -114,4 +119,22 @@ impl<T: LinearSolver> LinearSolver for std::sync::Arc<T> {
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
         (**self).solve(a, b, x)
     }
+    fn solve_from_guess(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        (**self).solve_from_guess(a, b, x)
+    }
+}
+
+/// The residual `b − A x` of a guess, or `None` (start from zero) when the guess is not
+/// finite; `x` is zeroed in that case.
+pub(crate) fn initial_residual(a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bool) -> Vec<f64> {
+    if !warm || !kernels::all_finite(x) {
+        x.iter_mut().for_each(|v| *v = 0.0);
+        return b.to_vec();
+    }
+    let mut r = vec![0.0; b.len()];
+    a.mul_vec(x, &mut r);
+    for (ri, bi) in r.iter_mut().zip(b) {
+        *ri = bi - *ri;
+    }
+    r
 }

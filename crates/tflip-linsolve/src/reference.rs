@@ -28,7 +28,16 @@ impl LinearSolver for ReferenceChecked {
         self.inner.name()
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
-        let info = self.inner.solve(a, b, x)?;
+        self.check(a, b, x, false)
+    }
+    fn solve_from_guess(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
+        self.check(a, b, x, true)
+    }
+}
+
+impl ReferenceChecked {
+    fn check(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bool) -> Result<SolveInfo, SolveError> {
+        let info = if warm { self.inner.solve_from_guess(a, b, x)? } else { self.inner.solve(a, b, x)? };
         let t0 = std::time::Instant::now();
         let mut r = vec![0.0; x.len()];
         SparseLu.solve(a, b, &mut r)?;

@@ -72,6 +72,20 @@ pub trait ProjectionBackend: Send + Sync {
         vel: &mut StaggeredVelocity,
         settings: ProjectionSettings,
         solver: &dyn LinearSolver,
+    ) -> Result<ProjectionReport, ProjectionError> {
+        self.project_from(classes, tensors, vel, settings, solver, None)
+    }
+    /// [`Self::project`], the pressure solve starting from `guess` (Pa per cell, cell-index
+    /// order, e.g. the previous step's [`ProjectionReport::cell_p`]; cells that were not
+    /// fluid start from 0).
+    fn project_from(
+        &self,
+        classes: &CellClasses,
+        tensors: &TensorField,
+        vel: &mut StaggeredVelocity,
+        settings: ProjectionSettings,
+        solver: &dyn LinearSolver,
+        guess: Option<&[f64]>,
     ) -> Result<ProjectionReport, ProjectionError>;
 }
 
@@ -148,13 +162,14 @@ impl ProjectionBackend for StencilProjection {
         self.method
     }
 
-    fn project(
+    fn project_from(
         &self,
         classes: &CellClasses,
         tensors: &TensorField,
         vel: &mut StaggeredVelocity,
         s: ProjectionSettings,
         solver: &dyn LinearSolver,
+        guess: Option<&[f64]>,
     ) -> Result<ProjectionReport, ProjectionError> {
         if !(s.dt > 0.0 && s.dt.is_finite()) || !(s.rho > 0.0 && s.rho.is_finite()) {
             return Err(ProjectionError::InvalidSettings(format!("dt = {}, rho = {} must be positive", s.dt, s.rho)));
@@ -175,7 +190,24 @@ impl ProjectionBackend for StencilProjection {
         let div_before = DivergenceStats::of(&d);
         let b: Vec<f64> = d.iter().map(|v| -v).collect();
         let mut x = vec![0.0; sys.num_unknowns()];
-        let solve = solver.solve(&sys.matrix, &b, &mut x).map_err(ProjectionError::Solve)?;
+        let solve = match guess {
+            Some(g) if g.len() == ctx.dims.num_cells() => {
+                let to_tilde = s.dt / s.rho;
+                for (u, &c) in sys.unknown_cell.iter().enumerate() {
+                    x[u] = g[c] * to_tilde;
+                }
+                solver.solve_from_guess(&sys.matrix, &b, &mut x)
+            }
+            Some(g) => {
+                return Err(ProjectionError::Layout(format!(
+                    "pressure guess has {} values for {} cells",
+                    g.len(),
+                    ctx.dims.num_cells()
+                )))
+            }
+            None => solver.solve(&sys.matrix, &b, &mut x),
+        }
+        .map_err(ProjectionError::Solve)?;
         let t2 = Instant::now();
         let mut p_tilde = vec![0.0; ctx.dims.num_cells()];
         for (u, &c) in sys.unknown_cell.iter().enumerate() {

@@ -1,6 +1,7 @@
 //! Divergence fields and their summaries.
 use rayon::prelude::*;
 use serde::Serialize;
+use tflip_grid::layout::{velocity_components, Storage};
 use tflip_grid::{Axis, CellClass, StaggeredVelocity};
 use tflip_ops::divergence::divergence;
 use tflip_ops::{ComponentStatus, Method, OpContext, Point};
@@ -40,36 +41,33 @@ pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelo
     });
 }
 
-/// Visit every stored component with its point, status and a mutable reference, in
-/// parallel over independent entries.
+/// Visit every stored component that can touch a fluid cell (inside the fluid cells'
+/// bounding box, [`tflip_grid::Lattice::touching`]) with its point, status and a mutable
+/// reference, in parallel over z-planes. Components outside are `Inactive` and not visited.
 pub(crate) fn for_each_component(
     method: Method,
     ctx: &OpContext,
     vel: &mut StaggeredVelocity,
     f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
 ) {
-    let faces = &mut vel.faces;
-    let shapes = Axis::ALL.map(|a| tflip_grid::FaceField::shape_of(&faces.dims, a));
-    for a in Axis::ALL {
-        let s = shapes[a.index()];
-        faces.face_u[a.index()].par_iter_mut().enumerate().for_each(|(idx, u)| {
-            let p = Point::Face { axis: a, at: tflip_grid::staggered_cell(s, idx) };
-            f(p.status(ctx, a), u, (p, a));
-        });
-    }
-    if !method.uses_edges() {
-        return;
-    }
-    if let Some(edges) = vel.edges.as_mut() {
-        for along in Axis::ALL {
-            let s = tflip_grid::EdgeField::shape_of(&edges.dims, along);
-            let (a, b) = along.others();
-            for (slot, comp) in [(0, a), (1, b)] {
-                edges.edge_u[along.index()][slot].par_iter_mut().enumerate().for_each(|(idx, u)| {
-                    let p = Point::Edge { along, at: tflip_grid::staggered_cell(s, idx) };
-                    f(p.status(ctx, comp), u, (p, comp));
-                });
-            }
-        }
+    let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return };
+    let dims = ctx.dims;
+    for c in velocity_components(&dims, method.uses_edges() && vel.edges.is_some()) {
+        let Some([bx, by, bz]) = c.lattice.touching(lo, hi) else { continue };
+        let (sx, plane) = (c.lattice.shape[0], c.lattice.plane());
+        let point = |at: tflip_grid::Cell| match c.storage {
+            Storage::Face(axis) => Point::Face { axis, at },
+            Storage::Edge { along, .. } => Point::Edge { along, at },
+        };
+        vel.component_mut(c.storage).par_chunks_mut(plane).enumerate().skip(bz.start).take(bz.len()).for_each(
+            |(z, values)| {
+                for y in by.clone() {
+                    for x in bx.clone() {
+                        let p = point([x as i64, y as i64, z as i64]);
+                        f(p.status(ctx, c.comp), &mut values[x + sx * y], (p, c.comp));
+                    }
+                }
+            },
+        );
     }
 }

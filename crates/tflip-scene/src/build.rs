@@ -86,6 +86,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     if !emitters.is_empty() {
         stages.push(Box::new(Emit(emitters.clone())));
     }
+    stages.push(Box::new(SortParticles));
     stages.push(Box::new(ParticlesToGrid));
     stages.push(Box::new(Classify));
     stages.push(Box::new(SaveGrid));
@@ -111,6 +112,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     stages.push(Box::new(Project {
         backend: ProjectionMethod::from(method).backend(),
         solver,
+        warm_start: scene.warm_start,
     }));
     stages.push(Box::new(GridToParticles { alpha: scene.alpha }));
     let deflection = scene.tensor_advection.then(|| Deflection::new(&state.tensors, &state.solids));

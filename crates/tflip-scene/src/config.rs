@@ -88,7 +88,11 @@ pub struct ProjectionSection {
     pub tolerance: f64,
     #[serde(default = "iters")]
     pub max_iterations: usize,
+    /// Start each pressure solve from the previous step's pressure.
+    #[serde(default = "yes")]
+    pub warm_start: bool,
 }
+
 
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -227,6 +231,8 @@ pub struct Scene {
     pub method: Method,
     pub solver: SolverKind,
     pub solver_params: SolverParams,
+    /// `projection.warm_start`: solves start from the previous step's pressure.
+    pub warm_start: bool,
     pub gravity: Option<[f64; 3]>,
     pub surface_condition: bool,
     pub eta_otherwise: EtaOtherwise,
@@ -465,6 +471,7 @@ impl SceneFile {
             method,
             solver,
             solver_params: SolverParams { rel_tol: tolerance, max_iters: self.projection.max_iterations },
+            warm_start: self.projection.warm_start,
             gravity,
             surface_condition: fx.surface_condition,
             eta_otherwise,

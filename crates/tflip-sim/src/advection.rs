@@ -7,45 +7,71 @@
 //!
 //! Boundaries (docs/deviations.md S5): a step is clamped to the grid, and a particle whose
 //! new position lies in a solid cell keeps its old position.
-use crate::kernel::Lattice;
 use crate::particles::{cell_of, Particles};
-use crate::transfer::sample_velocity;
-use nalgebra::{Matrix3, Vector3};
+use crate::transfer::{VelocitySampler, PARTICLE_CHUNK};
 use rayon::prelude::*;
-use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
+use tflip_grid::{CellClass, CellClasses, GridDims, Lattice, PointStencil, StaggeredVelocity, TensorField};
 
 /// `T − I` per cell (identity in solids), precomputed once: the tensor field is static.
+/// Stored as the 6 entries of the symmetric matrix (xx, yy, zz, xy, xz, yz).
 pub struct Deflection {
     lattice: Lattice,
-    t_minus_i: Vec<Matrix3<f64>>,
-    is_identity: Vec<bool>,
+    t_minus_i: Vec<[f64; 6]>,
+    /// Cells whose 3×3×3 neighbourhood holds only identity tensors: any point in such a cell
+    /// has `T̂ − I = 0` exactly (its 8 cell-centre samples lie in that neighbourhood).
+    quiet: Vec<bool>,
 }
 
 impl Deflection {
     pub fn new(tensors: &TensorField, solids: &CellClasses) -> Self {
         let dims = tensors.dims;
-        let t_minus_i: Vec<Matrix3<f64>> =
-            dims.cells().map(|c| tensors.effective(solids, c) - Matrix3::identity()).collect();
-        let is_identity = t_minus_i.iter().map(|m| m.iter().all(|v| *v == 0.0)).collect();
-        Deflection { lattice: Lattice::cells(&dims), t_minus_i, is_identity }
+        let t_minus_i: Vec<[f64; 6]> = dims
+            .cells()
+            .map(|c| {
+                let m = tensors.effective(solids, c);
+                [m[(0, 0)] - 1.0, m[(1, 1)] - 1.0, m[(2, 2)] - 1.0, m[(0, 1)], m[(0, 2)], m[(1, 2)]]
+            })
+            .collect();
+        let identity: Vec<bool> = t_minus_i.iter().map(|m| m.iter().all(|v| *v == 0.0)).collect();
+        let quiet = dims
+            .cells()
+            .map(|c| {
+                let mut all = true;
+                for o in 0..27i64 {
+                    let n = [c[0] + o % 3 - 1, c[1] + (o / 3) % 3 - 1, c[2] + o / 9 - 1];
+                    if let Some(i) = dims.try_index(n) {
+                        all &= identity[i];
+                    }
+                }
+                all
+            })
+            .collect();
+        Deflection { lattice: Lattice::cells(&dims), t_minus_i, quiet }
     }
-    /// `(T̂(x) − I) u`.
+    /// `(T̂(x) − I) u` at the point of `st` (in cell `cell`). `general` skips the shortcut
+    /// for identity neighbourhoods (for testing it).
     #[inline]
-    pub fn apply(&self, x: [f64; 3], u: [f64; 3], general: bool) -> [f64; 3] {
-        let (idx, w) = self.lattice.stencil(x);
-        if !general && (0..8).all(|n| w[n] == 0.0 || self.is_identity[idx[n]]) {
+    pub fn apply(&self, st: &PointStencil, cell: usize, u: [f64; 3], general: bool) -> [f64; 3] {
+        if !general && self.quiet[cell] {
             return [0.0; 3];
         }
-        let mut m = Matrix3::zeros();
-        let mut ws = 0.0;
-        for n in 0..8 {
-            if w[n] != 0.0 {
-                m += w[n] * self.t_minus_i[idx[n]];
-                ws += w[n];
+        let mut m = [0.0; 6];
+        st.for_each(&self.lattice, |i, w| {
+            let t = &self.t_minus_i[i];
+            for k in 0..6 {
+                m[k] += w * t[k];
             }
+        });
+        let ws = st.weight_sum(&self.lattice);
+        if ws == 0.0 {
+            return [0.0; 3];
         }
-        let r = (m / ws) * Vector3::from(u);
-        [r[0], r[1], r[2]]
+        let m = m.map(|v| v / ws);
+        [
+            m[0] * u[0] + m[3] * u[1] + m[4] * u[2],
+            m[3] * u[0] + m[1] * u[1] + m[5] * u[2],
+            m[4] * u[0] + m[5] * u[1] + m[2] * u[2],
+        ]
     }
 }
 
@@ -59,31 +85,35 @@ pub fn advect(
     deflection: Option<&Deflection>,
     general: bool,
 ) {
-    let dims = solids.dims;
+    let dims: GridDims = solids.dims;
     let hi = [dims.nx, dims.ny, dims.nz].map(|n| n as f64 * dims.h);
     let margin = 1e-9 * dims.h;
+    let sampler = VelocitySampler::new(vel);
     let k = |x: [f64; 3]| {
-        let u = sample_velocity(vel, x);
+        let st = PointStencil::new(&dims, x);
+        let u = sampler.at(&st);
         match deflection {
             None => u,
             Some(d) => {
-                let du = d.apply(x, u, general);
+                let du = d.apply(&st, crate::particles::bin_of(&dims, x), u, general);
                 [u[0] + dt * du[0], u[1] + dt * du[1], u[2] + dt * du[2]]
             }
         }
     };
     let add = |x: [f64; 3], s: f64, v: [f64; 3]| [x[0] + s * v[0], x[1] + s * v[1], x[2] + s * v[2]];
-    p.x.par_iter_mut().for_each(|x| {
-        let x0 = *x;
-        let k1 = k(x0);
-        let k2 = k(add(x0, 0.5 * dt, k1));
-        let k3 = k(add(x0, 0.75 * dt, k2));
-        let mut x1 = [0, 1, 2].map(|d| x0[d] + dt * (2.0 / 9.0 * k1[d] + 3.0 / 9.0 * k2[d] + 4.0 / 9.0 * k3[d]));
-        for d in 0..3 {
-            x1[d] = x1[d].clamp(margin, hi[d] - margin);
-        }
-        if solids.get(cell_of(x1, dims.h)) != CellClass::Solid && x1.iter().all(|v| v.is_finite()) {
-            *x = x1;
+    p.x.par_chunks_mut(PARTICLE_CHUNK).for_each(|xs| {
+        for x in xs {
+            let x0 = *x;
+            let k1 = k(x0);
+            let k2 = k(add(x0, 0.5 * dt, k1));
+            let k3 = k(add(x0, 0.75 * dt, k2));
+            let mut x1 = [0, 1, 2].map(|d| x0[d] + dt * (2.0 / 9.0 * k1[d] + 3.0 / 9.0 * k2[d] + 4.0 / 9.0 * k3[d]));
+            for d in 0..3 {
+                x1[d] = x1[d].clamp(margin, hi[d] - margin);
+            }
+            if solids.get(cell_of(x1, dims.h)) != CellClass::Solid && x1.iter().all(|v| v.is_finite()) {
+                *x = x1;
+            }
         }
     });
 }

@@ -1,38 +1,23 @@
 //! External accelerations applied to the grid velocities (step 5 of §3.4 / §4.3).
-use crate::kernel::Lattice;
+use tflip_grid::layout::velocity_components;
 use tflip_grid::{Axis, CellClass, CellClasses, StaggeredVelocity};
 
 /// Add `dt · a(x)` to every stored component, `a` an acceleration field (m/s²).
 pub fn add_acceleration(vel: &mut StaggeredVelocity, dt: f64, a: impl Fn([f64; 3]) -> [f64; 3] + Sync) {
     let dims = vel.faces.dims;
-    for ax in Axis::ALL {
-        let lat = Lattice::faces(&dims, ax);
-        for (idx, u) in vel.faces.face_u[ax.index()].iter_mut().enumerate() {
-            *u += dt * a(position(&lat, idx))[ax.index()];
-        }
-    }
-    if let Some(e) = vel.edges.as_mut() {
-        for along in Axis::ALL {
-            let lat = Lattice::edges(&dims, along);
-            let (ca, cb) = along.others();
-            for (slot, comp) in [(0, ca), (1, cb)] {
-                for (idx, u) in e.edge_u[along.index()][slot].iter_mut().enumerate() {
-                    *u += dt * a(position(&lat, idx))[comp.index()];
-                }
-            }
+    for c in velocity_components(&dims, vel.edges.is_some()) {
+        for (idx, u) in vel.component_mut(c.storage).iter_mut().enumerate() {
+            *u += dt * a(c.lattice.position(idx))[c.comp.index()];
         }
     }
 }
 
-/// Position (m) of sample `idx` of a lattice.
-pub fn position(l: &Lattice, idx: usize) -> [f64; 3] {
-    let c = tflip_grid::staggered_cell(l.shape, idx);
-    [0, 1, 2].map(|d| (c[d] as f64 + l.offset[d]) * l.h)
-}
-
-/// Gravity, m/s².
+/// Gravity, m/s² (a uniform [`add_acceleration`], without evaluating positions).
 pub fn gravity(vel: &mut StaggeredVelocity, dt: f64, g: [f64; 3]) {
-    add_acceleration(vel, dt, |_| g);
+    for c in velocity_components(&vel.faces.dims, vel.edges.is_some()) {
+        let du = dt * g[c.comp.index()];
+        vel.component_mut(c.storage).iter_mut().for_each(|u| *u += du);
+    }
 }
 
 /// A radial acceleration of magnitude `strength` (m/s²) towards `centre` (m) (§5.2.1).

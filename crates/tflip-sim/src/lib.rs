@@ -6,7 +6,6 @@
 pub mod advection;
 pub mod emitter;
 pub mod forces;
-pub mod kernel;
 pub mod particles;
 mod pipeline;
 pub mod stages;

@@ -1,5 +1,15 @@
-//! Marker particles: positions (m) and velocities (m/s).
+//! Marker particles: positions (m) and velocities (m/s), kept ordered by cell.
+//!
+//! Storage is one array per attribute (positions, velocities), each point a `[f64; 3]`:
+//! the transfers read a whole position and a whole velocity per particle, so this is the
+//! split that matters for bandwidth (docs/architecture.md, "Particles").
+//!
+//! [`sort_by_cell`] is a stable counting sort by cell index (x fastest, z slowest): after it
+//! the particles of a cell are contiguous, the cells follow the grid's storage order, and
+//! [`CellBins`] says where each cell's particles start. Equal keys keep their order, so the
+//! sorted order is a function of the previous order and the positions only.
 use crate::rng::Rng;
+use rayon::prelude::*;
 use tflip_grid::{Cell, CellClass, CellClasses, GridDims};
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -39,24 +49,84 @@ impl Particles {
 /// The cell containing a position (may be outside the grid).
 #[inline]
 pub fn cell_of(x: [f64; 3], h: f64) -> Cell {
-    x.map(|v| (v / h).floor() as i64)
+    x.map(|v| tflip_grid::layout::floor_i64(v / h))
 }
 
 /// Fluid where a particle is (and the cell is not solid), empty elsewhere, solid kept.
 pub fn classify(solids: &CellClasses, particles: &Particles) -> CellClasses {
-    let dims = solids.dims;
+    classify_with(solids, particles.x.iter().filter_map(|x| solids.dims.try_index(cell_of(*x, solids.dims.h))))
+}
+
+fn classify_with(solids: &CellClasses, occupied: impl Iterator<Item = usize>) -> CellClasses {
     let mut c = solids.clone();
     for v in c.classes.iter_mut() {
         if *v != CellClass::Solid {
             *v = CellClass::Empty;
         }
     }
-    for x in &particles.x {
-        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
-            if c.classes[i] != CellClass::Solid {
-                c.classes[i] = CellClass::Fluid;
-            }
+    for i in occupied {
+        if c.classes[i] != CellClass::Solid {
+            c.classes[i] = CellClass::Fluid;
         }
     }
     c
+}
+
+/// The cell a particle is binned in: its cell, clamped into the grid.
+#[inline]
+pub fn bin_of(dims: &GridDims, x: [f64; 3]) -> usize {
+    let n = dims.n();
+    let c = cell_of(x, dims.h);
+    let c = [0, 1, 2].map(|d| c[d].clamp(0, n[d] as i64 - 1));
+    dims.index(c)
+}
+
+/// Where each cell's particles start in a particle array sorted by [`sort_by_cell`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellBins {
+    /// `start[c]..start[c + 1]` are the particles of cell `c` (length: cells + 1).
+    pub start: Vec<usize>,
+}
+
+impl CellBins {
+    /// Particles in the cells `c0..c1` (cell indices).
+    #[inline]
+    pub fn range(&self, c0: usize, c1: usize) -> std::ops::Range<usize> {
+        self.start[c0]..self.start[c1]
+    }
+    pub fn count(&self, c: usize) -> usize {
+        self.start[c + 1] - self.start[c]
+    }
+    pub fn total(&self) -> usize {
+        *self.start.last().unwrap_or(&0)
+    }
+}
+
+/// Reorder `p` by cell (stable counting sort) and return the bins. Keys are computed in
+/// parallel; the permutation is serial; no step depends on the thread count.
+pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
+    let keys: Vec<u32> = p.x.par_iter().map(|x| bin_of(dims, *x) as u32).collect();
+    let cells = dims.num_cells();
+    let mut start = vec![0usize; cells + 1];
+    for &k in &keys {
+        start[k as usize + 1] += 1;
+    }
+    for c in 0..cells {
+        start[c + 1] += start[c];
+    }
+    if keys.windows(2).all(|w| w[0] <= w[1]) {
+        return CellBins { start };
+    }
+    let mut next = start.clone();
+    let mut x = vec![[0.0; 3]; p.len()];
+    let mut v = vec![[0.0; 3]; p.len()];
+    for (i, &k) in keys.iter().enumerate() {
+        let j = &mut next[k as usize];
+        x[*j] = p.x[i];
+        v[*j] = p.v[i];
+        *j += 1;
+    }
+    p.x = x;
+    p.v = v;
+    CellBins { start }
 }

@@ -1,5 +1,5 @@
 //! Simulation state, the stage trait, and the pipeline that runs and times the stages.
-use crate::particles::Particles;
+use crate::particles::{CellBins, Particles};
 use serde::Serialize;
 use std::fmt;
 use std::time::Instant;
@@ -15,6 +15,9 @@ pub struct SimState {
     /// The static tensor field.
     pub tensors: TensorField,
     pub particles: Particles,
+    /// Cell bins of `particles` while they are sorted and unmoved (set by the sort stage,
+    /// cleared by every stage that moves or adds particles).
+    pub bins: Option<CellBins>,
     /// Grid velocity (faces, and edges for the face + edge method).
     pub vel: StaggeredVelocity,
     /// Copy saved after P2G, for the FLIP update.
@@ -47,6 +50,7 @@ impl SimState {
             classes,
             tensors,
             particles,
+            bins: None,
             vel: StaggeredVelocity::zeros(dims, with_edges),
             saved: StaggeredVelocity::zeros(dims, with_edges),
             dt,
@@ -129,6 +133,15 @@ impl Pipeline {
     }
     pub fn timings(&self) -> &[StageTiming] {
         &self.timings
+    }
+    /// Run the stages of the next step that come before the stage named `stop` (which is not
+    /// run), leaving the state as that stage would see it. The step is not completed: use
+    /// this only to inspect a state (e.g. export the system a projection would solve).
+    pub fn run_until(&mut self, s: &mut SimState, stop: &str) -> Result<(), SimError> {
+        for stage in self.stages.iter_mut().take_while(|st| st.name() != stop) {
+            stage.run(s)?;
+        }
+        Ok(())
     }
     /// Run one step.
     pub fn step(&mut self, s: &mut SimState) -> Result<StepMetrics, SimError> {

@@ -3,7 +3,7 @@
 use crate::advection::{advect, Deflection};
 use crate::emitter::Emitter;
 use crate::forces;
-use crate::particles::classify;
+use crate::particles::{classify, sort_by_cell};
 use crate::pipeline::{SimError, SimState, Stage};
 use crate::surface::{self, EtaOtherwise};
 use crate::transfer::{grid_to_particles, particles_to_grid};
@@ -19,22 +19,41 @@ impl Stage for Emit {
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
         for e in &self.0 {
-            if e.active(s.time) {
-                e.emit(&mut s.particles, &s.solids, s.step, s.dt);
+            if e.active(s.time) && e.emit(&mut s.particles, &s.solids, s.step, s.dt) > 0 {
+                s.bins = None;
             }
         }
         Ok(())
     }
 }
 
-/// Step 2: particles → faces (and edges).
+/// Before step 2: order the particles by cell (stable counting sort), so the transfers walk
+/// the grid cell by cell.
+pub struct SortParticles;
+impl Stage for SortParticles {
+    fn name(&self) -> &'static str {
+        "sort"
+    }
+    fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
+        s.bins = Some(sort_by_cell(&mut s.particles, &s.solids.dims));
+        Ok(())
+    }
+}
+
+/// Step 2: particles → faces (and edges). Sorts first if the particles are not sorted.
 pub struct ParticlesToGrid;
 impl Stage for ParticlesToGrid {
     fn name(&self) -> &'static str {
         "p2g"
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        s.vel = particles_to_grid(&s.solids.dims, &s.particles, s.with_edges);
+        let dims = s.solids.dims;
+        let bins = match s.bins.take() {
+            Some(b) => b,
+            None => sort_by_cell(&mut s.particles, &dims),
+        };
+        s.vel = particles_to_grid(&dims, &s.particles, &bins, s.with_edges);
+        s.bins = Some(bins);
         Ok(())
     }
 }
@@ -142,10 +161,12 @@ impl Stage for TensorSurface {
     }
 }
 
-/// Steps 6–8: assemble, solve, project.
+/// Steps 6–8: assemble, solve, project. With `warm_start` each pressure solve starts from
+/// the previous step's pressure.
 pub struct Project {
     pub backend: Box<dyn ProjectionBackend>,
     pub solver: Box<dyn LinearSolver>,
+    pub warm_start: bool,
 }
 impl Stage for Project {
     fn name(&self) -> &'static str {
@@ -153,9 +174,10 @@ impl Stage for Project {
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
         let settings = ProjectionSettings { dt: s.dt, rho: s.rho };
+        let guess = if self.warm_start { s.projection.as_ref().map(|r| r.cell_p.as_slice()) } else { None };
         let r = self
             .backend
-            .project(&s.classes, &s.tensors, &mut s.vel, settings, self.solver.as_ref())
+            .project_from(&s.classes, &s.tensors, &mut s.vel, settings, self.solver.as_ref(), guess)
             .map_err(|e| SimError::Projection { step: s.step, message: e.to_string() })?;
         s.projection = Some(r);
         Ok(())
@@ -192,6 +214,7 @@ impl Stage for Advect {
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
         advect(&mut s.particles, &s.vel, &s.solids, s.dt, self.deflection.as_ref(), self.general);
+        s.bins = None;
         Ok(())
     }
 }

@@ -7,7 +7,7 @@
 //! * Face + edge method (eq. 4.14): every fluid–empty face and edge velocity becomes
 //!   `T_m u_m` (stored components only), `T_m` the mean tensor of the incident cells.
 use serde::{Deserialize, Serialize};
-use tflip_grid::{Axis, CellClass, StaggeredVelocity};
+use tflip_grid::{Axis, Cell, CellClass, Lattice, StaggeredVelocity};
 use tflip_ops::{CellView, OpContext, Point};
 
 /// What the face rule does when the fluid is not moving into the empty cell (`u·n ≤ 0`).
@@ -25,12 +25,27 @@ pub fn eta(t_nn: f64) -> f64 {
     (2.0 * t_nn - 1.0).min(1.0)
 }
 
+/// Indices (with coordinates) of the samples of `l` that can touch a fluid cell.
+fn near_fluid(ctx: &OpContext, l: &Lattice) -> Vec<(usize, Cell)> {
+    let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return Vec::new() };
+    let Some([bx, by, bz]) = l.touching(lo, hi) else { return Vec::new() };
+    let mut out = Vec::new();
+    for z in bz {
+        for y in by.clone() {
+            for x in bx.clone() {
+                let at = [x as i64, y as i64, z as i64];
+                out.push((l.index(at).expect("inside the lattice"), at));
+            }
+        }
+    }
+    out
+}
+
 /// Eqs. 3.18–3.19 on every fluid–empty face.
 pub fn face_eta_rule(ctx: &OpContext, vel: &mut StaggeredVelocity, otherwise: EtaOtherwise) {
     for a in Axis::ALL {
         let f = &mut vel.faces;
-        for idx in 0..f.face_u[a.index()].len() {
-            let at = f.cell_of(a, idx);
+        for (idx, at) in near_fluid(ctx, &Lattice::faces(&ctx.dims, a)) {
             let p = Point::Face { axis: a, at };
             let ([lo, hi, ..], _) = p.incident();
             let (cl, ch) = (ctx.class(lo), ctx.class(hi));
@@ -58,8 +73,8 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
     };
     for a in Axis::ALL {
         let f = &mut vel.faces;
-        for idx in 0..f.face_u[a.index()].len() {
-            let p = Point::Face { axis: a, at: f.cell_of(a, idx) };
+        for (idx, at) in near_fluid(ctx, &Lattice::faces(&ctx.dims, a)) {
+            let p = Point::Face { axis: a, at };
             if boundary(&p) {
                 f.face_u[a.index()][idx] *= p.tensor(ctx)[(a.index(), a.index())];
             }
@@ -68,8 +83,8 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
     if let Some(e) = vel.edges.as_mut() {
         for along in Axis::ALL {
             let (ca, cb) = along.others();
-            for idx in 0..e.edge_u[along.index()][0].len() {
-                let p = Point::Edge { along, at: e.cell_of(along, idx) };
+            for (idx, at) in near_fluid(ctx, &Lattice::edges(&ctx.dims, along)) {
+                let p = Point::Edge { along, at };
                 if boundary(&p) {
                     let t = p.tensor(ctx);
                     let (ua, ub) = (e.edge_u[along.index()][0][idx], e.edge_u[along.index()][1][idx]);

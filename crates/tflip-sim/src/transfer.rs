@@ -7,96 +7,192 @@
 //! * Velocity at a point: trilinear from the face lattice of each component; for the face +
 //!   edge layout the mean of the face lattice and the two edge lattices that store the
 //!   component (docs/deviations.md S1).
-use crate::kernel::Lattice;
-use crate::particles::Particles;
+//!
+//! Every point is sampled through one [`PointStencil`]: its per-axis weights are computed
+//! once and serve all lattices ([`VelocitySampler`]); G2P and the three RK3 stage velocities
+//! use the same kernel.
+//!
+//! P2G walks particles sorted by cell ([`crate::particles::sort_by_cell`]) in blocks of two
+//! cell z-planes. A particle in cell plane `k` touches sample planes `k − 1 ..= k + 1` on
+//! every lattice, so block `b` (cell planes `2b, 2b + 1`) writes sample planes
+//! `2b − 1 ..= 2b + 2` only: blocks of equal parity write disjoint plane ranges. The even
+//! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
+//! sorted order. Each sample therefore receives its contributions in an order fixed by the
+//! particle order alone — the same bits for any thread count, and no atomics.
+use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
-use tflip_grid::{Axis, EdgeField, FaceField, GridDims, StaggeredVelocity};
+use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice};
+use tflip_grid::{Axis, GridDims, PointStencil, StaggeredVelocity};
 
-/// One scatter job: a lattice and the components it stores.
+/// One accumulation lattice of P2G: the lattice and the components it stores (one for a
+/// face lattice, two for an edge lattice), with the positions of those components in the
+/// layout's component list.
 struct Job {
     lattice: Lattice,
-    comps: Vec<Axis>,
+    comps: Vec<(Axis, usize)>,
 }
 
-/// Particles to faces (and edges when `with_edges`). Each lattice is scattered serially in
-/// particle order, lattices in parallel: deterministic for any thread count.
-pub fn particles_to_grid(dims: &GridDims, p: &Particles, with_edges: bool) -> StaggeredVelocity {
-    let mut jobs: Vec<Job> = Axis::ALL.iter().map(|&a| Job { lattice: Lattice::faces(dims, a), comps: vec![a] }).collect();
-    if with_edges {
-        for e in Axis::ALL {
-            let (a, b) = e.others();
-            jobs.push(Job { lattice: Lattice::edges(dims, e), comps: vec![a, b] });
+fn jobs(comps: &[ComponentLattice]) -> Vec<Job> {
+    let mut jobs: Vec<Job> = Vec::new();
+    for (k, c) in comps.iter().enumerate() {
+        match jobs.iter_mut().find(|j| j.lattice == c.lattice) {
+            Some(j) => j.comps.push((c.comp, k)),
+            None => jobs.push(Job { lattice: c.lattice, comps: vec![(c.comp, k)] }),
         }
     }
-    let results: Vec<Vec<Vec<f64>>> = jobs
-        .par_iter()
-        .map(|job| {
-            let n = job.lattice.len();
-            let mut num = vec![vec![0.0; n]; job.comps.len()];
-            let mut den = vec![0.0; n];
-            for (x, v) in p.x.iter().zip(&p.v) {
-                let (idx, w) = job.lattice.stencil(*x);
-                for q in 0..8 {
-                    if w[q] == 0.0 {
-                        continue;
-                    }
-                    den[idx[q]] += w[q];
-                    for (s, c) in job.comps.iter().enumerate() {
-                        num[s][idx[q]] += w[q] * v[c.index()];
-                    }
+    jobs
+}
+
+/// Split `v` (planes of `plane` samples) into the sample-plane ranges `ranges` (disjoint,
+/// increasing, half-open).
+fn split_planes<'a, T>(mut v: &'a mut [T], plane: usize, ranges: &[(usize, usize)]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(ranges.len());
+    let mut at = 0;
+    for &(z0, z1) in ranges {
+        let (_, rest) = v.split_at_mut((z0 - at) * plane);
+        let (chunk, rest) = rest.split_at_mut((z1 - z0) * plane);
+        out.push(chunk);
+        v = rest;
+        at = z1;
+    }
+    out
+}
+
+/// Accumulator of one sample: weight sum, then the weighted sums of up to two components.
+type Acc = [f64; 3];
+
+/// Particles to faces (and edges when `with_edges`). `p` must be sorted by cell with
+/// `bins` its bins.
+pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, with_edges: bool) -> StaggeredVelocity {
+    assert_eq!(bins.total(), p.len(), "P2G: cell bins do not match the particles (sort them first)");
+    let comps = velocity_components(dims, with_edges);
+    let jobs = jobs(&comps);
+    let mut acc: Vec<Vec<Acc>> = jobs.iter().map(|j| vec![[0.0; 3]; j.lattice.len()]).collect();
+    let [nx, ny, nz] = dims.n();
+    let blocks = nz.div_ceil(2);
+    for parity in 0..2 {
+        let ids: Vec<usize> = (parity..blocks).step_by(2).collect();
+        // Per block, its plane range of every job's accumulator.
+        let mut slabs: Vec<Vec<&mut [Acc]>> = ids.iter().map(|_| Vec::with_capacity(jobs.len())).collect();
+        for (job, a) in jobs.iter().zip(acc.iter_mut()) {
+            let planes = job.lattice.shape[2];
+            let ranges: Vec<(usize, usize)> =
+                ids.iter().map(|&b| ((2 * b).saturating_sub(1), (2 * b + 3).min(planes))).collect();
+            for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, job.lattice.plane(), &ranges)) {
+                slab.push(chunk);
+            }
+        }
+        ids.into_par_iter().zip(slabs).for_each(|(b, mut slab)| {
+            let z0 = (2 * b).saturating_sub(1);
+            for i in bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny) {
+                let st = PointStencil::new(dims, p.x[i]);
+                let v = p.v[i];
+                for (job, a) in jobs.iter().zip(slab.iter_mut()) {
+                    let off = z0 * job.lattice.plane();
+                    let c0 = v[job.comps[0].0.index()];
+                    let c1 = job.comps.get(1).map_or(0.0, |c| v[c.0.index()]);
+                    st.for_each(&job.lattice, |idx, w| {
+                        if w != 0.0 {
+                            let s = &mut a[idx - off];
+                            s[0] += w;
+                            s[1] += w * c0;
+                            s[2] += w * c1;
+                        }
+                    });
                 }
             }
-            for s in num.iter_mut() {
-                for (u, d) in s.iter_mut().zip(&den) {
-                    *u = if *d > 0.0 { *u / d } else { 0.0 };
+        });
+    }
+    let mut out = StaggeredVelocity::zeros(*dims, with_edges);
+    for (job, a) in jobs.iter().zip(&acc) {
+        for (s, &(_, k)) in job.comps.iter().enumerate() {
+            let dst = out.component_mut(comps[k].storage);
+            dst.par_iter_mut().zip(a.par_iter()).for_each(|(u, r)| {
+                *u = if r[0] > 0.0 { r[1 + s] / r[0] } else { 0.0 };
+            });
+        }
+    }
+    out
+}
+
+/// Samples a staggered velocity (face or face + edge layout) at points, one
+/// [`PointStencil`] per point shared by all lattices.
+pub struct VelocitySampler<'a> {
+    dims: GridDims,
+    /// Per velocity component: the lattices (1, or 3 with edges) and their arrays.
+    parts: [Vec<(Lattice, &'a [f64])>; 3],
+}
+
+impl<'a> VelocitySampler<'a> {
+    pub fn new(vel: &'a StaggeredVelocity) -> Self {
+        let dims = vel.faces.dims;
+        let mut parts: [Vec<(Lattice, &'a [f64])>; 3] = Default::default();
+        for c in velocity_components(&dims, vel.edges.is_some()) {
+            parts[c.comp.index()].push((c.lattice, vel.component(c.storage)));
+        }
+        VelocitySampler { dims, parts }
+    }
+    pub fn dims(&self) -> &GridDims {
+        &self.dims
+    }
+    /// Velocity at the point of `st` (m/s).
+    #[inline]
+    pub fn at(&self, st: &PointStencil) -> [f64; 3] {
+        [0, 1, 2].map(|a| {
+            let parts = &self.parts[a];
+            let mut s = st.interpolate(&parts[0].0, parts[0].1);
+            if parts.len() > 1 {
+                for (l, v) in &parts[1..] {
+                    s += st.interpolate(l, v);
                 }
+                s /= parts.len() as f64;
             }
-            num
+            s
         })
-        .collect();
-    let mut faces = FaceField::zeros(*dims);
-    let mut it = results.into_iter();
-    for a in 0..3 {
-        faces.face_u[a] = it.next().unwrap().pop().unwrap();
     }
-    let edges = with_edges.then(|| {
-        let mut e = EdgeField::zeros(*dims);
-        for along in 0..3 {
-            let mut r = it.next().unwrap();
-            e.edge_u[along][1] = r.pop().unwrap();
-            e.edge_u[along][0] = r.pop().unwrap();
+    /// Velocities of this field and of `other` (same layout) at the point of `st`.
+    #[inline]
+    pub fn at2(&self, other: &VelocitySampler, st: &PointStencil) -> ([f64; 3], [f64; 3]) {
+        let mut a = [0.0; 3];
+        let mut b = [0.0; 3];
+        for d in 0..3 {
+            let (pa, pb) = (&self.parts[d], &other.parts[d]);
+            let (mut sa, mut sb) = st.interpolate2(&pa[0].0, pa[0].1, pb[0].1);
+            if pa.len() > 1 {
+                for (x, y) in pa[1..].iter().zip(&pb[1..]) {
+                    let (u, v) = st.interpolate2(&x.0, x.1, y.1);
+                    sa += u;
+                    sb += v;
+                }
+                sa /= pa.len() as f64;
+                sb /= pa.len() as f64;
+            }
+            a[d] = sa;
+            b[d] = sb;
         }
-        e
-    });
-    StaggeredVelocity { faces, edges }
+        (a, b)
+    }
 }
 
 /// Velocity at a point (m/s).
 pub fn sample_velocity(vel: &StaggeredVelocity, x: [f64; 3]) -> [f64; 3] {
-    let dims = &vel.faces.dims;
-    let mut u = [0.0; 3];
-    for a in Axis::ALL {
-        let mut s = Lattice::faces(dims, a).interpolate(&vel.faces.face_u[a.index()], x);
-        if let Some(e) = &vel.edges {
-            for along in Axis::ALL {
-                if let Some(slot) = EdgeField::slot(along, a) {
-                    s += Lattice::edges(dims, along).interpolate(&e.edge_u[along.index()][slot], x);
-                }
-            }
-            s /= 3.0;
-        }
-        u[a.index()] = s;
-    }
-    u
+    let s = VelocitySampler::new(vel);
+    s.at(&PointStencil::new(&vel.faces.dims, x))
 }
+
+/// Particles per parallel task of the per-particle loops.
+pub const PARTICLE_CHUNK: usize = 2048;
 
 /// FLIP/PIC update of the particle velocities from the new and the saved grid.
 pub fn grid_to_particles(p: &mut Particles, new: &StaggeredVelocity, saved: &StaggeredVelocity, alpha: f64) {
-    p.v.par_iter_mut().zip(p.x.par_iter()).for_each(|(v, x)| {
-        let un = sample_velocity(new, *x);
-        let uo = sample_velocity(saved, *x);
-        for d in 0..3 {
-            *v.get_mut(d).unwrap() = (1.0 - alpha) * (v[d] + un[d] - uo[d]) + alpha * un[d];
+    let (sn, so) = (VelocitySampler::new(new), VelocitySampler::new(saved));
+    let dims = new.faces.dims;
+    p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(vs, xs)| {
+        for (v, x) in vs.iter_mut().zip(xs) {
+            let (un, uo) = sn.at2(&so, &PointStencil::new(&dims, *x));
+            for d in 0..3 {
+                v[d] = (1.0 - alpha) * (v[d] + un[d] - uo[d]) + alpha * un[d];
+            }
         }
     });
 }

@@ -1,0 +1,298 @@
+//! The staggered layout, defined once: where every sample of every lattice sits, how it is
+//! stored, and the trilinear (hat-kernel) weights of a point on any of them
+//! (eqs. 2.44–2.45, 4.15).
+//!
+//! A [`Lattice`] is an array of samples at positions `(idx + offset) h`, the offset 0 or ½
+//! per axis. Along an axis with offset ½ there are `n` samples (cell centres), with offset 0
+//! there are `n + 1` (cell walls). Storage is x fastest, then y, then z (the VTK order):
+//!
+//! | lattice | offset | shape |
+//! |---|---|---|
+//! | cells | (½, ½, ½) | `n` |
+//! | faces normal to `a` | 0 along `a`, ½ elsewhere | `n + e_a` |
+//! | edges along `e` | ½ along `e`, 0 elsewhere | `n + 1 − e_e` |
+//!
+//! Because a lattice's extent along an axis depends only on its offset there, the per-axis
+//! weights of a point are the same for every lattice with that offset: a [`PointStencil`]
+//! computes the six (3 axes × 2 offsets) once and serves all nine velocity lattices and the
+//! cell lattice.
+use crate::dims::{Axis, Cell, GridDims};
+
+/// One staggered lattice of a grid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lattice {
+    /// Samples per axis.
+    pub shape: [usize; 3],
+    /// Offset ½ (true) or 0 (false) per axis.
+    pub half: [bool; 3],
+    /// Cell side, m.
+    pub h: f64,
+}
+
+impl Lattice {
+    /// The lattice with offset ½ on the axes marked `half`.
+    pub fn new(dims: &GridDims, half: [bool; 3]) -> Self {
+        let n = dims.n();
+        Lattice { shape: [0, 1, 2].map(|d| n[d] + (!half[d]) as usize), half, h: dims.h }
+    }
+    /// Cell centres.
+    pub fn cells(dims: &GridDims) -> Self {
+        Self::new(dims, [true; 3])
+    }
+    /// Faces normal to `a` (the MAC samples of component `a`).
+    pub fn faces(dims: &GridDims, a: Axis) -> Self {
+        let mut half = [true; 3];
+        half[a.index()] = false;
+        Self::new(dims, half)
+    }
+    /// Edges parallel to `e` (chapter 4's samples of the two other components).
+    pub fn edges(dims: &GridDims, e: Axis) -> Self {
+        let mut half = [false; 3];
+        half[e.index()] = true;
+        Self::new(dims, half)
+    }
+    /// Offset of the samples per axis, in cells (0 or ½).
+    pub fn offset(&self) -> [f64; 3] {
+        self.half.map(|h| if h { 0.5 } else { 0.0 })
+    }
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Linear index of sample `c`, `None` outside the lattice.
+    #[inline]
+    pub fn index(&self, c: Cell) -> Option<usize> {
+        let s = self.shape;
+        if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < s[a]) {
+            Some(c[0] as usize + s[0] * (c[1] as usize + s[1] * c[2] as usize))
+        } else {
+            None
+        }
+    }
+    /// Sample coordinates of a linear index.
+    #[inline]
+    pub fn cell_of(&self, idx: usize) -> Cell {
+        let s = self.shape;
+        [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64]
+    }
+    /// Position (m) of sample `c`.
+    #[inline]
+    pub fn position_of(&self, c: Cell) -> [f64; 3] {
+        let o = self.offset();
+        [0, 1, 2].map(|d| (c[d] as f64 + o[d]) * self.h)
+    }
+    /// Position (m) of the sample with linear index `idx`.
+    #[inline]
+    pub fn position(&self, idx: usize) -> [f64; 3] {
+        self.position_of(self.cell_of(idx))
+    }
+    /// The samples whose coordinates lie in `[lo, hi]` (inclusive, clamped to the lattice),
+    /// as x, y, z index ranges; `None` if there are none.
+    pub fn sub_box(&self, lo: Cell, hi: Cell) -> Option<[std::ops::Range<usize>; 3]> {
+        let r = [0, 1, 2].map(|d| {
+            let a = lo[d].max(0) as usize;
+            let b = (hi[d] + 1).clamp(0, self.shape[d] as i64) as usize;
+            a..b.max(a)
+        });
+        r.iter().all(|r| !r.is_empty()).then_some(r)
+    }
+    /// The samples that can touch a cell of `[lo, hi]` (a face or edge is incident to the
+    /// cells at its coordinates minus 0 or 1 per axis): `[lo, hi + 1]`.
+    pub fn touching(&self, lo: Cell, hi: Cell) -> Option<[std::ops::Range<usize>; 3]> {
+        self.sub_box(lo, [hi[0] + 1, hi[1] + 1, hi[2] + 1])
+    }
+    /// Samples per z-plane.
+    #[inline]
+    pub fn plane(&self) -> usize {
+        self.shape[0] * self.shape[1]
+    }
+}
+
+/// The two linear weights of a point along one axis for one offset: samples `base` and
+/// `base + 1`; a sample outside the lattice has weight 0 and its index clamped inside.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AxisWeights {
+    pub idx: [usize; 2],
+    pub w: [f64; 2],
+}
+
+/// `⌊s⌋` for finite `s` in the `i64` range (0 for NaN), without a libm call: the baseline
+/// x86-64 target has no rounding instruction, and this is the transfers' hottest line.
+#[inline]
+pub fn floor_i64(s: f64) -> i64 {
+    let t = s as i64; // truncates toward zero
+    t - ((t as f64) > s) as i64
+}
+
+/// Trilinear weights of one point on every lattice of a grid (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointStencil {
+    /// `axes[d][half as usize]`.
+    pub axes: [[AxisWeights; 2]; 3],
+}
+
+impl PointStencil {
+    #[inline]
+    pub fn new(dims: &GridDims, x: [f64; 3]) -> Self {
+        let n = dims.n();
+        let inv_h = 1.0 / dims.h;
+        let mut axes = [[AxisWeights::default(); 2]; 3];
+        for d in 0..3 {
+            for half in 0..2 {
+                let s = x[d] * inv_h - 0.5 * half as f64;
+                let i0 = floor_i64(s);
+                let f = s - i0 as f64;
+                let last = (n[d] - half) as i64; // samples 0..=last
+                let inside = |i: i64| i >= 0 && i <= last;
+                axes[d][half] = AxisWeights {
+                    idx: [i0.clamp(0, last) as usize, (i0 + 1).clamp(0, last) as usize],
+                    w: [if inside(i0) { 1.0 - f } else { 0.0 }, if inside(i0 + 1) { f } else { 0.0 }],
+                };
+            }
+        }
+        PointStencil { axes }
+    }
+    /// The per-axis weights for lattice `l`.
+    #[inline(always)]
+    fn on(&self, l: &Lattice) -> [&AxisWeights; 3] {
+        [0, 1, 2].map(|d| &self.axes[d][l.half[d] as usize])
+    }
+    /// Visit the 8 surrounding samples of `l` with their weights (zero outside).
+    #[inline(always)]
+    pub fn for_each(&self, l: &Lattice, mut f: impl FnMut(usize, f64)) {
+        let [ax, ay, az] = self.on(l);
+        let (sx, sxy) = (l.shape[0], l.plane());
+        for kz in 0..2 {
+            for ky in 0..2 {
+                let wyz = ay.w[ky] * az.w[kz];
+                let row = ay.idx[ky] * sx + az.idx[kz] * sxy;
+                for kx in 0..2 {
+                    f(row + ax.idx[kx], ax.w[kx] * wyz);
+                }
+            }
+        }
+    }
+    /// Sum of the weights inside the lattice (1 inside the sampled region, up to rounding).
+    #[inline]
+    pub fn weight_sum(&self, l: &Lattice) -> f64 {
+        let [ax, ay, az] = self.on(l);
+        (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1])
+    }
+    /// The four row starts (y, z corners) of the 2×2×2 block on `l`, and the per-axis weights.
+    #[inline(always)]
+    fn block(&self, l: &Lattice) -> ([usize; 4], [&AxisWeights; 3]) {
+        let w = self.on(l);
+        let (sx, sxy) = (l.shape[0], l.plane());
+        let (y, z) = (&w[1].idx, &w[2].idx);
+        ([y[0] * sx + z[0] * sxy, y[1] * sx + z[0] * sxy, y[0] * sx + z[1] * sxy, y[1] * sx + z[1] * sxy], w)
+    }
+    /// Trilinear interpolation of `values` (stored on `l`), normalized by the weight inside
+    /// the lattice; 0 where no sample has weight.
+    #[inline(always)]
+    pub fn interpolate(&self, l: &Lattice, values: &[f64]) -> f64 {
+        let (r, [ax, ay, az]) = self.block(l);
+        let row = |r: usize| ax.w[0] * values[r + ax.idx[0]] + ax.w[1] * values[r + ax.idx[1]];
+        let s = az.w[0] * (ay.w[0] * row(r[0]) + ay.w[1] * row(r[1])) + az.w[1] * (ay.w[0] * row(r[2]) + ay.w[1] * row(r[3]));
+        let ws = (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1]);
+        if ws > 0.0 {
+            s / ws
+        } else {
+            0.0
+        }
+    }
+    /// [`Self::interpolate`] of two fields on the same lattice with one set of weights.
+    #[inline(always)]
+    pub fn interpolate2(&self, l: &Lattice, a: &[f64], b: &[f64]) -> (f64, f64) {
+        let (r, [ax, ay, az]) = self.block(l);
+        let row = |v: &[f64], r: usize| ax.w[0] * v[r + ax.idx[0]] + ax.w[1] * v[r + ax.idx[1]];
+        let tri = |v: &[f64]| {
+            az.w[0] * (ay.w[0] * row(v, r[0]) + ay.w[1] * row(v, r[1]))
+                + az.w[1] * (ay.w[0] * row(v, r[2]) + ay.w[1] * row(v, r[3]))
+        };
+        let (sa, sb) = (tri(a), tri(b));
+        let ws = (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1]);
+        if ws > 0.0 {
+            (sa / ws, sb / ws)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+}
+
+/// Where a velocity component is stored: a lattice, the component it holds, and its array
+/// in a [`crate::StaggeredVelocity`] (faces `a`, or edges `e` slot `s`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Storage {
+    Face(Axis),
+    Edge { along: Axis, slot: usize },
+}
+
+/// One stored velocity component of a layout.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ComponentLattice {
+    pub lattice: Lattice,
+    /// The velocity component stored (m/s along this axis).
+    pub comp: Axis,
+    pub storage: Storage,
+}
+
+/// Every stored velocity component of the face layout (3) or the face + edge layout (9), in
+/// storage order: faces x, y, z; then edges along x (slots y, z), along y (x, z), along z
+/// (x, y).
+pub fn velocity_components(dims: &GridDims, with_edges: bool) -> Vec<ComponentLattice> {
+    let mut v: Vec<ComponentLattice> = Axis::ALL
+        .iter()
+        .map(|&a| ComponentLattice { lattice: Lattice::faces(dims, a), comp: a, storage: Storage::Face(a) })
+        .collect();
+    if with_edges {
+        for along in Axis::ALL {
+            let (a, b) = along.others();
+            for (slot, comp) in [(0, a), (1, b)] {
+                v.push(ComponentLattice { lattice: Lattice::edges(dims, along), comp, storage: Storage::Edge { along, slot } });
+            }
+        }
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floor_matches_std() {
+        for s in [-2.5, -2.0, -1e-300, -0.0, 0.0, 0.3, 1.0, 1.999999, 7.5e12, -7.5e12] {
+            assert_eq!(floor_i64(s), s.floor() as i64, "{s}");
+        }
+    }
+
+    #[test]
+    fn shapes_follow_the_offsets() {
+        let d = GridDims::new([4, 5, 6], 0.5);
+        assert_eq!(Lattice::cells(&d).shape, [4, 5, 6]);
+        assert_eq!(Lattice::faces(&d, Axis::Y).shape, [4, 6, 6]);
+        assert_eq!(Lattice::edges(&d, Axis::Y).shape, [5, 5, 7]);
+        let l = Lattice::faces(&d, Axis::X);
+        assert_eq!(l.position_of([1, 2, 3]), [0.5, 1.25, 1.75]);
+        for idx in [0, 7, l.len() - 1] {
+            assert_eq!(l.index(l.cell_of(idx)), Some(idx));
+        }
+    }
+
+    #[test]
+    fn stencil_reproduces_linear_fields_and_sums_to_one_inside() {
+        let d = GridDims::new([5, 4, 3], 0.3);
+        let f = |x: [f64; 3]| 1.5 - 2.0 * x[0] + 0.7 * x[1] + 3.0 * x[2];
+        for l in velocity_components(&d, true).iter().map(|c| c.lattice).chain([Lattice::cells(&d)]) {
+            let vals: Vec<f64> = (0..l.len()).map(|i| f(l.position(i))).collect();
+            // Points strictly inside the lattice's hull.
+            for x in [[0.61, 0.47, 0.42], [0.9, 0.6, 0.5], [1.0, 0.75, 0.45]] {
+                let st = PointStencil::new(&d, x);
+                assert!((st.weight_sum(&l) - 1.0).abs() < 1e-15);
+                assert!((st.interpolate(&l, &vals) - f(x)).abs() < 1e-12, "{l:?} at {x:?}");
+            }
+        }
+    }
+}

@@ -1,0 +1,197 @@
+//! The particle ↔ grid transfers against their definitions, evaluated independently of the
+//! simulator's kernels: eq. 2.44 (and 4.15) summed directly over every particle–sample pair
+//! with the hat kernel `Π_d max(0, 1 − |x_d − s_d|/h)`, linear fields reproduced exactly by
+//! G2P, the cell sort keeping every particle, and the same bits for any thread count.
+mod common;
+use common::Rng;
+use tflip::grid::{Axis, GridDims, StaggeredVelocity};
+use tflip::sim::particles::{bin_of, sort_by_cell, Particles};
+use tflip::sim::transfer::{grid_to_particles, particles_to_grid, sample_velocity};
+
+fn random_particles(dims: &GridDims, n: usize, seed: u64) -> Particles {
+    let mut rng = Rng::new(seed);
+    let ext = dims.n().map(|v| v as f64 * dims.h);
+    let mut p = Particles::default();
+    for _ in 0..n {
+        let x = [0, 1, 2].map(|d| rng.range(0.0, ext[d]));
+        let v = [rng.range(-1.0, 1.0), rng.range(-2.0, 2.0), rng.range(-0.5, 3.0)];
+        p.push(x, v);
+    }
+    p
+}
+
+/// Position of stored sample `idx` of component `comp` on a face (edges = false) or edge
+/// lattice, written out from the layout's description (README / fields.rs), not from code.
+fn sample_positions(dims: &GridDims, with_edges: bool) -> Vec<(Axis, Vec<[f64; 3]>, bool)> {
+    let n = dims.n();
+    let h = dims.h;
+    let grid = |half: [bool; 3]| {
+        let shape = [0, 1, 2].map(|d| n[d] + usize::from(!half[d]));
+        let mut out = Vec::new();
+        for k in 0..shape[2] {
+            for j in 0..shape[1] {
+                for i in 0..shape[0] {
+                    let c = [i, j, k];
+                    out.push([0, 1, 2].map(|d| (c[d] as f64 + if half[d] { 0.5 } else { 0.0 }) * h));
+                }
+            }
+        }
+        out
+    };
+    let mut v = Vec::new();
+    for a in Axis::ALL {
+        let mut half = [true; 3];
+        half[a.index()] = false;
+        v.push((a, grid(half), false));
+    }
+    if with_edges {
+        for e in Axis::ALL {
+            let mut half = [false; 3];
+            half[e.index()] = true;
+            let (a, b) = e.others();
+            v.push((a, grid(half), true));
+            v.push((b, grid(half), true));
+        }
+    }
+    v
+}
+
+fn stored(vel: &StaggeredVelocity, with_edges: bool) -> Vec<&Vec<f64>> {
+    let mut out: Vec<&Vec<f64>> = vel.faces.face_u.iter().collect();
+    if with_edges {
+        let e = vel.edges.as_ref().unwrap();
+        for along in 0..3 {
+            out.push(&e.edge_u[along][0]);
+            out.push(&e.edge_u[along][1]);
+        }
+    }
+    out
+}
+
+#[test]
+fn p2g_is_the_hat_kernel_average_of_eq_2_44() {
+    let dims = GridDims::new([5, 4, 6], 0.5);
+    for with_edges in [false, true] {
+        let mut p = random_particles(&dims, 700, 3);
+        let bins = sort_by_cell(&mut p, &dims);
+        let vel = particles_to_grid(&dims, &p, &bins, with_edges);
+        let mut checked = 0;
+        for ((comp, pos, _), got) in sample_positions(&dims, with_edges).iter().zip(stored(&vel, with_edges)) {
+            assert_eq!(pos.len(), got.len(), "layout size");
+            for (s, g) in pos.iter().zip(got) {
+                let (mut num, mut den) = (0.0, 0.0);
+                for (x, v) in p.x.iter().zip(&p.v) {
+                    let w: f64 = (0..3).map(|d| (1.0 - (x[d] - s[d]).abs() / dims.h).max(0.0)).product();
+                    num += w * v[comp.index()];
+                    den += w;
+                }
+                let want = if den > 0.0 { num / den } else { 0.0 };
+                assert!((g - want).abs() <= 1e-12 * (1.0 + want.abs()), "{comp:?} at {s:?}: {g} vs {want}");
+                checked += (den > 0.0) as usize;
+            }
+        }
+        assert!(checked > 300, "the test must hit weighted samples ({checked})");
+    }
+}
+
+#[test]
+fn p2g_of_a_uniform_velocity_is_that_velocity_wherever_weighted() {
+    let dims = GridDims::new([7, 6, 5], 0.2);
+    let mut p = random_particles(&dims, 2000, 9);
+    let u = [0.3, -1.7, 2.25];
+    p.v.iter_mut().for_each(|v| *v = u);
+    let bins = sort_by_cell(&mut p, &dims);
+    let vel = particles_to_grid(&dims, &p, &bins, true);
+    for ((comp, _, _), got) in sample_positions(&dims, true).iter().zip(stored(&vel, true)) {
+        for g in got {
+            assert!(*g == 0.0 || (g - u[comp.index()]).abs() < 1e-14, "{comp:?}: {g}");
+        }
+    }
+}
+
+#[test]
+fn g2p_reproduces_a_linear_field_at_every_interior_particle() {
+    let dims = GridDims::new([6, 5, 7], 0.25);
+    let f = |x: [f64; 3], a: Axis| match a {
+        Axis::X => 0.5 + 2.0 * x[0] - x[1] + 0.25 * x[2],
+        Axis::Y => -1.0 + 0.5 * x[0] + 3.0 * x[2],
+        Axis::Z => 2.0 - x[0] + 1.5 * x[1] - 0.75 * x[2],
+    };
+    for with_edges in [false, true] {
+        let vel = StaggeredVelocity::from_fn(dims, with_edges, f);
+        let mut p = random_particles(&dims, 3000, 5);
+        // Keep particles where every lattice's 8 samples exist (½ h from the walls).
+        p = {
+            let mut q = Particles::default();
+            let ext = dims.n().map(|v| v as f64 * dims.h);
+            for (x, v) in p.x.iter().zip(&p.v) {
+                if (0..3).all(|d| x[d] > 0.5 * dims.h && x[d] < ext[d] - 0.5 * dims.h) {
+                    q.push(*x, *v);
+                }
+            }
+            q
+        };
+        let saved = StaggeredVelocity::zeros(dims, with_edges);
+        let mut pic = p.clone();
+        grid_to_particles(&mut pic, &vel, &saved, 1.0);
+        let mut flip = p.clone();
+        grid_to_particles(&mut flip, &vel, &vel, 0.0);
+        for i in 0..p.len() {
+            for a in Axis::ALL {
+                let want = f(p.x[i], a);
+                assert!((pic.v[i][a.index()] - want).abs() < 1e-12, "PIC {a:?} at {:?}", p.x[i]);
+                assert!((sample_velocity(&vel, p.x[i])[a.index()] - want).abs() < 1e-12);
+            }
+            // FLIP with an unchanged grid keeps the particle's own velocity.
+            for d in 0..3 {
+                assert!((flip.v[i][d] - p.v[i][d]).abs() < 1e-14);
+            }
+        }
+        assert!(p.len() > 1000);
+    }
+}
+
+#[test]
+fn sort_keeps_every_particle_and_orders_by_cell() {
+    let dims = GridDims::new([9, 8, 7], 0.1);
+    let p0 = random_particles(&dims, 5000, 11);
+    let mut p = p0.clone();
+    let bins = sort_by_cell(&mut p, &dims);
+    assert_eq!(bins.total(), p.len());
+    let key = |x: &[f64; 3], v: &[f64; 3]| [x, v].map(|a| a.map(f64::to_bits));
+    let mut a: Vec<_> = p0.x.iter().zip(&p0.v).map(|(x, v)| key(x, v)).collect();
+    let mut b: Vec<_> = p.x.iter().zip(&p.v).map(|(x, v)| key(x, v)).collect();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b, "the sort lost, duplicated or changed a particle");
+    for c in 0..dims.num_cells() {
+        for i in bins.range(c, c + 1) {
+            assert_eq!(bin_of(&dims, p.x[i]), c, "particle {i} is not in its bin");
+        }
+    }
+    // Stable: particles of one cell keep their earlier relative order.
+    let mut again = p.clone();
+    let bins2 = sort_by_cell(&mut again, &dims);
+    assert_eq!(again, p);
+    assert_eq!(bins2, bins);
+}
+
+#[test]
+fn p2g_and_g2p_give_the_same_bits_for_1_2_and_3_threads() {
+    let dims = GridDims::new([12, 10, 11], 0.3);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let mut p = random_particles(&dims, 20_000, 21);
+            let bins = sort_by_cell(&mut p, &dims);
+            let vel = particles_to_grid(&dims, &p, &bins, true);
+            let saved = StaggeredVelocity::from_fn(dims, true, |x, a| x[a.index()].sin());
+            grid_to_particles(&mut p, &vel, &saved, 0.05);
+            let mut bits: Vec<u64> = stored(&vel, true).iter().flat_map(|v| v.iter().map(|x| x.to_bits())).collect();
+            bits.extend(p.v.iter().flatten().map(|x| x.to_bits()));
+            bits
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}
