@@ -143,3 +143,60 @@ fn warm_start_reaches_the_same_solution_with_fewer_iterations() {
         assert_eq!(bad, cold);
     }
 }
+
+/// The AMG-preconditioned solvers against LU on every method's systems, on a box big enough
+/// for a real hierarchy (≥ 2 levels: the multigrid is exercised, not just its coarse LU).
+#[test]
+fn amg_solvers_agree_with_lu_on_every_method() {
+    let dims = GridDims::new([16, 16, 16], 1.0);
+    let classes = box_classes(dims, 14);
+    let mut rng = Rng::new(4);
+    let rotated = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
+    let aligned = TensorField::from_fn(dims, |_| rng.diagonal(0.01, 6.0));
+    let planar = TensorField::uniform(dims, common::eig([1.0, 1.0, 1e-3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
+    let sys = |m: Method, f: &TensorField| assemble(m, &OpContext::new(&classes, f)).matrix;
+    for (name, a, spd) in [
+        ("face-edge rotated", sys(Method::FaceEdge, &rotated), false),
+        ("face-edge planar 1e-3", sys(Method::FaceEdge, &planar), true),
+        ("face-edge axis-aligned", sys(Method::FaceEdge, &aligned), true),
+        ("faces-only axis-aligned", sys(Method::FacesOnly, &aligned), true),
+        ("face axis-aligned", sys(Method::FACE, &aligned), false),
+        ("isotropic", sys(Method::Isotropic, &rotated), true),
+    ] {
+        let levels = tflip::linsolve::Amg::new(&a).unwrap_or_else(|e| panic!("{name}: {e}")).sizes();
+        assert!(levels.len() >= 2, "{name}: hierarchy {levels:?} has no coarse level");
+        let kinds: &[SolverKind] = if spd { &[SolverKind::BicgstabAmg, SolverKind::PcgAmg] } else { &[SolverKind::BicgstabAmg] };
+        check_against_lu(name, &a, kinds);
+    }
+}
+
+#[test]
+fn amg_refuses_a_non_positive_diagonal_with_a_typed_error() {
+    let dims = GridDims::new([12, 12, 12], 1.0);
+    let mut a = system(Method::Isotropic, &TensorField::identity(dims), dims);
+    let p = a.row_ptr[5] + a.col_idx[a.row_ptr[5]..a.row_ptr[6]].iter().position(|&c| c == 5).unwrap();
+    a.vals[p] = -1.0;
+    let b = rhs(a.nrows, 2);
+    for k in [SolverKind::BicgstabAmg, SolverKind::PcgAmg] {
+        let mut x = vec![0.0; a.nrows];
+        let out = k.build(SolverParams::default()).solve(&a, &b, &mut x);
+        assert!(matches!(out, Err(SolveError::Factorization(_))), "{}: got {out:?}", k.name());
+    }
+}
+
+#[test]
+fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
+    let dims = GridDims::new([18, 18, 18], 1.0);
+    let mut rng = Rng::new(6);
+    let field = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
+    let a = system(Method::FaceEdge, &field, dims);
+    let b = rhs(a.nrows, 9);
+    let run = |t: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap().install(|| {
+            let mut x = vec![0.0; a.nrows];
+            let info = SolverKind::BicgstabAmg.build(SolverParams { rel_tol: 1e-10, max_iters: 500 }).solve(&a, &b, &mut x).unwrap();
+            (info.iterations, x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+        })
+    };
+    assert_eq!(run(1), run(2));
+}

@@ -2,6 +2,8 @@
 use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
+use crate::export_cmd::write_atomic;
+use tflip_harness::shard::Shard;
 use tflip_harness::{audit, history, machine, plot, sweep, table1};
 use tflip_linsolve::SolverKind;
 use tflip_ops::Method;
@@ -30,17 +32,51 @@ pub struct Table1Args {
     /// Also write the table to this file.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Run only shard I of N (rows I, I+N, I+2N, … of the selection), e.g. `--shard 2/4`.
+    #[arg(long)]
+    shard: Option<Shard>,
+    /// Write the rows as JSON (for `tflip table1-merge`).
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 pub fn table1(a: Table1Args) -> Result<(), String> {
     if a.frames == Some(0) {
         return Err("--frames must be at least 1".into());
     }
-    let rows = table1::run_table(&a.scenes, a.frames, a.only.as_deref(), progress)?;
+    let rows = table1::run_table(&a.scenes, a.frames, a.only.as_deref(), a.shard, progress)?;
     let md = table1::markdown(&rows, &machine::description());
     println!("{md}");
     if let Some(p) = a.out {
-        std::fs::write(&p, &md).map_err(|e| format!("{}: {e}", p.display()))?;
+        write_atomic(&p, &md)?;
+    }
+    if let Some(p) = a.json {
+        write_atomic(&p, &table1::to_json(&rows))?;
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct Table1MergeArgs {
+    /// JSON files written by `tflip table1 --shard I/N --json FILE`.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Also write the merged table to this file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn table1_merge(a: Table1MergeArgs) -> Result<(), String> {
+    let texts = a
+        .files
+        .iter()
+        .map(|f| std::fs::read_to_string(f).map(|t| (f.display().to_string(), t)).map_err(|e| format!("{}: {e}", f.display())))
+        .collect::<Result<Vec<_>, _>>()?;
+    let rows = table1::merge(&texts)?;
+    let md = table1::markdown(&rows, &format!("merged from {} shard files", a.files.len()));
+    println!("{md}");
+    if let Some(p) = a.out {
+        write_atomic(&p, &md)?;
     }
     Ok(())
 }
@@ -109,9 +145,13 @@ pub struct SweepArgs {
     /// Steps per configuration.
     #[arg(long, default_value_t = 30)]
     steps: usize,
-    /// Output directory for sweep.md, sweep.csv-like table and pareto.png.
+    /// Output directory for sweep.md, sweep.json and pareto.png.
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
+    /// Run only shard I of N of the configurations, e.g. `--shard 2/4` (merge the shards'
+    /// directories with `tflip sweep-merge`).
+    #[arg(long)]
+    shard: Option<Shard>,
 }
 
 pub fn sweep(a: SweepArgs) -> Result<(), String> {
@@ -125,20 +165,61 @@ pub fn sweep(a: SweepArgs) -> Result<(), String> {
     if let Some(s) = a.scales.iter().find(|s| !(**s > 0.0 && **s <= 4.0)) {
         return Err(format!("scales must lie in (0, 4], got {s}"));
     }
-    let spec = sweep::SweepSpec { methods: a.methods, solvers: a.solvers, tolerances: a.tolerances, scales: a.scales, steps: a.steps };
+    let spec = sweep::SweepSpec {
+        methods: a.methods,
+        solvers: a.solvers,
+        tolerances: a.tolerances,
+        scales: a.scales,
+        steps: a.steps,
+        shard: a.shard,
+    };
     let points = sweep::sweep(&scene, &spec, |i, n| progress("sweep", i, n));
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let md = sweep::markdown(&points, &scene.name, a.steps);
-    std::fs::write(a.out.join("sweep.md"), &md).map_err(|e| e.to_string())?;
+    write_sweep(&a.out, &points, &scene.name, a.steps)
+}
+
+/// sweep.md, sweep.json and pareto.png in `out`.
+fn write_sweep(out: &std::path::Path, points: &[sweep::SweepPoint], scene: &str, steps: usize) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let md = sweep::markdown(points, scene, steps);
+    write_atomic(&out.join("sweep.md"), &md)?;
+    let json = serde_json::json!({ "scene": scene, "steps": steps, "points": points });
+    write_atomic(&out.join("sweep.json"), &format!("{json:#}\n"))?;
     plot::log_scatter(
-        &a.out.join("pareto.png"),
-        &format!("accuracy against time: {}", scene.name),
+        &out.join("pareto.png"),
+        &format!("accuracy against time: {scene}"),
         "seconds per step",
         "max rel. distance of the pressure from LU",
-        &sweep::pareto_series(&points),
+        &sweep::pareto_series(points),
     )?;
-    println!("{md}\nwrote {}/sweep.md and pareto.png", a.out.display());
+    println!("{md}\nwrote {}/sweep.md, sweep.json and pareto.png", out.display());
     Ok(())
+}
+
+#[derive(Args)]
+pub struct SweepMergeArgs {
+    /// Output directories of `tflip sweep --shard I/N`.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    #[arg(long, default_value = "out/sweep")]
+    out: PathBuf,
+}
+
+pub fn sweep_merge(a: SweepMergeArgs) -> Result<(), String> {
+    let (mut points, mut meta): (Vec<sweep::SweepPoint>, Option<(String, usize)>) = (Vec::new(), None);
+    for d in &a.dirs {
+        let f = d.join("sweep.json");
+        let text = std::fs::read_to_string(&f).map_err(|e| format!("{}: {e}", f.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", f.display()))?;
+        let this = (v["scene"].as_str().unwrap_or("").to_string(), v["steps"].as_u64().unwrap_or(0) as usize);
+        match &meta {
+            Some(m) if *m != this => return Err(format!("{}: scene/steps {this:?} differ from {m:?}", f.display())),
+            _ => meta = Some(this),
+        }
+        let p: Vec<sweep::SweepPoint> = serde_json::from_value(v["points"].clone()).map_err(|e| format!("{}: {e}", f.display()))?;
+        points.extend(p);
+    }
+    let (scene, steps) = meta.expect("at least one directory");
+    write_sweep(&a.out, &points, &scene, steps)
 }
 
 #[derive(Args)]

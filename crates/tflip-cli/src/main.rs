@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 mod bench;
 mod bench_step;
+mod bench_system;
 mod export_cmd;
 mod fields;
 mod mask_cmd;
@@ -25,12 +26,18 @@ enum Command {
     BenchProjection(bench::BenchArgs),
     /// Per-stage throughput of a scene's step against the memory bandwidth measured in the same run.
     BenchStep(bench_step::BenchStepArgs),
+    /// Solve systems written by export-system with tflip's solvers and PyAMG, side by side.
+    BenchSystem(bench_system::BenchSystemArgs),
     /// Write the T-Poisson system of one step (Matrix Market matrix and rhs, unknown → cell).
     ExportSystem(export_cmd::ExportArgs),
     /// Run a scene: VTK output per frame, a .pvd index, per-step CSV metrics.
     Run(run_cmd::RunArgs),
     /// Reproduce Table 1: each experiment at its published size, timed here.
     Table1(harness_cmd::Table1Args),
+    /// Merge the JSON of `table1 --shard I/N --json FILE` runs into one table.
+    Table1Merge(harness_cmd::Table1MergeArgs),
+    /// Merge the output directories of `sweep --shard I/N` runs.
+    SweepMerge(harness_cmd::SweepMergeArgs),
     /// Reproduce Figures 26–27: per-frame max and sum |div u| of the 5.3 comparison (CSV + PNG).
     DivergenceHistory(harness_cmd::HistoryArgs),
     /// Check the thesis's quantitative claims and print a verdict and a number for each.
@@ -48,8 +55,11 @@ fn main() -> ExitCode {
         Command::BenchProjection(a) => bench::run(a),
         Command::BenchStep(a) => bench_step::run(a),
         Command::ExportSystem(a) => export_cmd::run(a),
+        Command::BenchSystem(a) => bench_system::run(a),
         Command::Run(a) => run_cmd::run(a),
         Command::Table1(a) => harness_cmd::table1(a),
+        Command::Table1Merge(a) => harness_cmd::table1_merge(a),
+        Command::SweepMerge(a) => harness_cmd::sweep_merge(a),
         Command::DivergenceHistory(a) => harness_cmd::history(a),
         Command::Audit(a) => harness_cmd::audit(a),
         Command::Sweep(a) => harness_cmd::sweep(a),

@@ -110,12 +110,16 @@ impl Lattice {
     }
 }
 
-/// The two linear weights of a point along one axis for one offset: samples `base` and
-/// `base + 1`; a sample outside the lattice has weight 0 and its index clamped inside.
+/// The two linear weights of a point along one axis for one offset: samples `idx[0]` and
+/// `idx[1]`; a sample outside the lattice has weight 0 and its index clamped inside.
+/// `inv` is `1 / (w[0] + w[1])` — exactly 1 when both samples are inside (their weights sum
+/// to 1), 0 when neither is — so normalizing by the weight inside needs no division on the
+/// hot path.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AxisWeights {
     pub idx: [usize; 2],
     pub w: [f64; 2],
+    pub inv: f64,
 }
 
 /// `⌊s⌋` for finite `s` in the `i64` range (0 for NaN), without a libm call: the baseline
@@ -146,13 +150,25 @@ impl PointStencil {
                 let f = s - i0 as f64;
                 let last = (n[d] - half) as i64; // samples 0..=last
                 let inside = |i: i64| i >= 0 && i <= last;
-                axes[d][half] = AxisWeights {
-                    idx: [i0.clamp(0, last) as usize, (i0 + 1).clamp(0, last) as usize],
-                    w: [if inside(i0) { 1.0 - f } else { 0.0 }, if inside(i0 + 1) { f } else { 0.0 }],
+                let (in0, in1) = (inside(i0), inside(i0 + 1));
+                let w = [if in0 { 1.0 - f } else { 0.0 }, if in1 { f } else { 0.0 }];
+                let inv = match (in0, in1) {
+                    (true, true) => 1.0,
+                    (false, false) => 0.0,
+                    _ if w[0] + w[1] > 0.0 => 1.0 / (w[0] + w[1]),
+                    _ => 0.0,
                 };
+                axes[d][half] = AxisWeights { idx: [i0.clamp(0, last) as usize, (i0 + 1).clamp(0, last) as usize], w, inv };
             }
         }
         PointStencil { axes }
+    }
+    /// The linear index of the cell containing the point, clamped into the grid (the
+    /// offset-0 lower sample along each axis is the cell's lower wall).
+    #[inline(always)]
+    pub fn cell(&self, dims: &GridDims) -> usize {
+        let c = [0, 1, 2].map(|d| self.axes[d][0].idx[0].min(dims.n()[d] - 1));
+        c[0] + dims.nx * (c[1] + dims.ny * c[2])
     }
     /// The per-axis weights for lattice `l`.
     #[inline(always)]
@@ -180,6 +196,12 @@ impl PointStencil {
         let [ax, ay, az] = self.on(l);
         (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1])
     }
+    /// `1 / weight_sum` with the interior value exactly 1 (0 where no sample has weight).
+    #[inline(always)]
+    pub fn inv_weight_sum(&self, l: &Lattice) -> f64 {
+        let [ax, ay, az] = self.on(l);
+        ax.inv * ay.inv * az.inv
+    }
     /// The four row starts (y, z corners) of the 2×2×2 block on `l`, and the per-axis weights.
     #[inline(always)]
     fn block(&self, l: &Lattice) -> ([usize; 4], [&AxisWeights; 3]) {
@@ -195,12 +217,7 @@ impl PointStencil {
         let (r, [ax, ay, az]) = self.block(l);
         let row = |r: usize| ax.w[0] * values[r + ax.idx[0]] + ax.w[1] * values[r + ax.idx[1]];
         let s = az.w[0] * (ay.w[0] * row(r[0]) + ay.w[1] * row(r[1])) + az.w[1] * (ay.w[0] * row(r[2]) + ay.w[1] * row(r[3]));
-        let ws = (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1]);
-        if ws > 0.0 {
-            s / ws
-        } else {
-            0.0
-        }
+        s * (ax.inv * ay.inv * az.inv)
     }
     /// [`Self::interpolate`] of two fields on the same lattice with one set of weights.
     #[inline(always)]
@@ -211,13 +228,8 @@ impl PointStencil {
             az.w[0] * (ay.w[0] * row(v, r[0]) + ay.w[1] * row(v, r[1]))
                 + az.w[1] * (ay.w[0] * row(v, r[2]) + ay.w[1] * row(v, r[3]))
         };
-        let (sa, sb) = (tri(a), tri(b));
-        let ws = (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1]);
-        if ws > 0.0 {
-            (sa / ws, sb / ws)
-        } else {
-            (0.0, 0.0)
-        }
+        let inv = ax.inv * ay.inv * az.inv;
+        (tri(a) * inv, tri(b) * inv)
     }
 }
 

@@ -9,6 +9,7 @@ use tflip_linsolve::{ReferenceChecked, SolverKind, SolverParams};
 use tflip_ops::Method;
 use tflip_scene::Scene;
 
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SweepPoint {
     pub method: Method,
     pub solver: SolverKind,
@@ -30,15 +31,24 @@ pub struct SweepSpec {
     pub tolerances: Vec<f64>,
     pub scales: Vec<f64>,
     pub steps: usize,
+    /// Run only this shard's configurations (in the nested order scale, method, solver,
+    /// tolerance).
+    pub shard: Option<crate::shard::Shard>,
 }
 
 pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, usize)) -> Vec<SweepPoint> {
-    let total = spec.methods.len() * spec.solvers.len() * spec.tolerances.len() * spec.scales.len();
+    let all = spec.methods.len() * spec.solvers.len() * spec.tolerances.len() * spec.scales.len();
+    let total = (0..all).filter(|k| spec.shard.map_or(true, |s| s.keeps(*k))).count();
     let mut out = Vec::new();
+    let mut k = 0;
     for &scale in &spec.scales {
         for &method in &spec.methods {
             for &solver in &spec.solvers {
                 for &tolerance in &spec.tolerances {
+                    k += 1;
+                    if !spec.shard.map_or(true, |s| s.keeps(k - 1)) {
+                        continue;
+                    }
                     let mut s = scene.scaled(scale);
                     s.method = method;
                     let checked = Arc::new(ReferenceChecked::new(solver.build(SolverParams { rel_tol: tolerance, max_iters: 5000 })));

@@ -2,6 +2,8 @@
 //! method, timed per frame on this machine.
 use crate::experiments::{hms_string, Experiment, TABLE1};
 use crate::runner::run;
+use crate::shard::Shard;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -13,11 +15,60 @@ pub struct Row {
     pub seconds: f64,
 }
 
-/// Run the rows (all, or those whose name contains `only`) for `frames` frames each
-/// (`None`: each scene's own frame count, 600).
-pub fn run_table(scenes: &Path, frames: Option<usize>, only: Option<&str>, mut progress: impl FnMut(&str, usize, usize)) -> Result<Vec<Row>, String> {
+/// A row as written by a shard (`--json`) and read by the merge.
+#[derive(Serialize, Deserialize)]
+struct RowRecord {
+    name: String,
+    frames: usize,
+    particles: usize,
+    seconds_per_frame: f64,
+    seconds: f64,
+}
+
+/// The rows as JSON.
+pub fn to_json(rows: &[Row]) -> String {
+    let r: Vec<RowRecord> = rows
+        .iter()
+        .map(|r| RowRecord {
+            name: r.exp.name.into(),
+            frames: r.frames,
+            particles: r.particles,
+            seconds_per_frame: r.seconds_per_frame,
+            seconds: r.seconds,
+        })
+        .collect();
+    serde_json::to_string_pretty(&r).expect("rows serialize") + "\n"
+}
+
+/// Merge shards' JSON (each a list of rows) into Table 1 order; a row twice is an error.
+pub fn merge(jsons: &[(String, String)]) -> Result<Vec<Row>, String> {
+    let mut rows: Vec<Row> = Vec::new();
+    for (file, text) in jsons {
+        let recs: Vec<RowRecord> = serde_json::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+        for r in recs {
+            let exp = *TABLE1.iter().find(|e| e.name == r.name).ok_or_else(|| format!("{file}: unknown row '{}'", r.name))?;
+            if rows.iter().any(|x| x.exp.name == r.name) {
+                return Err(format!("{file}: row '{}' appears in more than one shard", r.name));
+            }
+            rows.push(Row { exp, frames: r.frames, particles: r.particles, seconds_per_frame: r.seconds_per_frame, seconds: r.seconds });
+        }
+    }
+    rows.sort_by_key(|r| TABLE1.iter().position(|e| e.name == r.exp.name));
+    Ok(rows)
+}
+
+/// Run the rows (all, or those whose name contains `only`; of those, the shard's) for
+/// `frames` frames each (`None`: each scene's own frame count, 600).
+pub fn run_table(
+    scenes: &Path,
+    frames: Option<usize>,
+    only: Option<&str>,
+    shard: Option<Shard>,
+    mut progress: impl FnMut(&str, usize, usize),
+) -> Result<Vec<Row>, String> {
     let mut rows = Vec::new();
-    for exp in TABLE1.iter().filter(|e| only.map_or(true, |o| e.name.contains(o) || e.scene.contains(o))) {
+    let selected = TABLE1.iter().filter(|e| only.map_or(true, |o| e.name.contains(o) || e.scene.contains(o)));
+    for (_, exp) in selected.enumerate().filter(|(k, _)| shard.map_or(true, |s| s.keeps(*k))) {
         let scene = tflip_scene::load(&scenes.join(exp.scene)).map_err(|e| e.to_string())?;
         let n = frames.unwrap_or(scene.frames);
         let r = run(scene, n, |f| progress(exp.name, f, n)).map_err(|e| format!("{}: {e}", exp.name))?;
@@ -30,7 +81,7 @@ pub fn run_table(scenes: &Path, frames: Option<usize>, only: Option<&str>, mut p
         });
     }
     if rows.is_empty() {
-        return Err(format!("--only {:?} matches no experiment", only.unwrap_or("")));
+        return Err(format!("--only {:?} (with the shard) matches no experiment", only.unwrap_or("")));
     }
     Ok(rows)
 }

@@ -1,23 +1,36 @@
 //! Preconditioned Krylov solvers with deterministic reductions.
 use crate::csr::CsrMatrix;
 use crate::error::{SolveError, SolveInfo};
+use crate::amg::Amg;
 use crate::ilu::{Ic0, Ilu0};
 use crate::kernels::{all_finite, axpy, dot, norm2, zip3};
 use crate::{check_inputs, initial_residual};
 use crate::{LinearSolver, SolverParams};
 
-/// BiCGSTAB (van der Vorst 1992) with ILU(0) right preconditioning.
+/// Preconditioner of [`Bicgstab`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BicgstabPreconditioner {
+    Ilu0,
+    /// One smoothed-aggregation V-cycle ([`Amg`]).
+    Amg,
+}
+
+/// BiCGSTAB (van der Vorst 1992) with ILU(0) or AMG right preconditioning.
 ///
 /// Converged means the recurrence residual reached the tolerance *and* the true residual
 /// `‖b − Ax‖/‖b‖` does too; if only the first holds the iteration restarts from the true
 /// residual (within the same iteration budget).
 pub struct Bicgstab {
     pub params: SolverParams,
+    pub precond: BicgstabPreconditioner,
 }
 
 impl LinearSolver for Bicgstab {
     fn name(&self) -> &'static str {
-        "bicgstab-ilu0"
+        match self.precond {
+            BicgstabPreconditioner::Ilu0 => "bicgstab-ilu0",
+            BicgstabPreconditioner::Amg => "bicgstab-amg",
+        }
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
         self.run(a, b, x, false)
@@ -36,7 +49,10 @@ impl Bicgstab {
             x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
         }
-        let m = Ilu0::new(a)?;
+        let m = match self.precond {
+            BicgstabPreconditioner::Ilu0 => Prec::Ilu0(Ilu0::new(a)?),
+            BicgstabPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
+        };
         let tol = self.params.rel_tol;
         let mut it = 0;
         let mut r = initial_residual(a, b, x, warm);
@@ -58,8 +74,7 @@ impl Bicgstab {
                 let beta = (rho_new / rho) * (alpha / omega);
                 rho = rho_new;
                 zip3(&mut p, &r, &v, |p, r, v| r + beta * (p - omega * v));
-                y.copy_from_slice(&p);
-                m.apply(&mut y);
+                m.apply(&p, &mut y);
                 a.mul_vec(&y, &mut v);
                 let rv = dot(&r_hat, &v);
                 if rv == 0.0 {
@@ -73,8 +88,7 @@ impl Bicgstab {
                     r.copy_from_slice(&s);
                     break;
                 }
-                z.copy_from_slice(&s);
-                m.apply(&mut z);
+                m.apply(&s, &mut z);
                 a.mul_vec(&z, &mut t);
                 let tt = dot(&t, &t);
                 if tt == 0.0 {
@@ -115,6 +129,8 @@ impl Bicgstab {
 pub enum PcgPreconditioner {
     Ic0,
     Jacobi,
+    /// One smoothed-aggregation V-cycle ([`Amg`]; symmetric for a symmetric matrix).
+    Amg,
 }
 
 /// Preconditioned conjugate gradients for symmetric positive definite matrices, restarted
@@ -128,16 +144,24 @@ pub struct Pcg {
 
 enum Prec {
     Ic0(Ic0),
+    Ilu0(Ilu0),
     Jacobi(Vec<f64>),
+    Amg(Amg),
 }
 
 impl Prec {
+    /// `z = M⁻¹ r`.
     fn apply(&self, r: &[f64], z: &mut [f64]) {
         match self {
             Prec::Ic0(m) => {
                 z.copy_from_slice(r);
                 m.apply(z);
             }
+            Prec::Ilu0(m) => {
+                z.copy_from_slice(r);
+                m.apply(z);
+            }
+            Prec::Amg(m) => m.apply(r, z),
             Prec::Jacobi(inv) => {
                 for i in 0..r.len() {
                     z[i] = r[i] * inv[i];
@@ -152,6 +176,7 @@ impl LinearSolver for Pcg {
         match self.precond {
             PcgPreconditioner::Ic0 => "pcg-ic0",
             PcgPreconditioner::Jacobi => "pcg-jacobi",
+            PcgPreconditioner::Amg => "pcg-amg",
         }
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
@@ -173,6 +198,7 @@ impl Pcg {
         }
         let prec = match self.precond {
             PcgPreconditioner::Ic0 => Prec::Ic0(Ic0::new(a)?),
+            PcgPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
             PcgPreconditioner::Jacobi => {
                 let d = a.diagonal();
                 if let Some(i) = d.iter().position(|v| !(*v > 0.0)) {

@@ -7,6 +7,7 @@
 //!
 //! Reductions (dot products, norms) use fixed-size chunks summed in order, so results are
 //! bitwise identical for any rayon thread count.
+pub mod amg;
 mod csr;
 mod error;
 mod ilu;
@@ -19,7 +20,8 @@ pub use csr::CsrMatrix;
 pub use error::{SolveError, SolveInfo};
 pub use ilu::{Ic0, Ilu0};
 pub use kernels::{dot, norm2};
-pub use krylov::{Bicgstab, Pcg, PcgPreconditioner};
+pub use amg::Amg;
+pub use krylov::{Bicgstab, BicgstabPreconditioner, Pcg, PcgPreconditioner};
 pub use lu::{LuFactors, SparseLu};
 pub use reference::ReferenceChecked;
 
@@ -64,14 +66,28 @@ pub enum SolverKind {
     PcgIc0,
     /// Conjugate gradients with Jacobi (symmetric positive definite systems only).
     PcgJacobi,
+    /// BiCGSTAB with one smoothed-aggregation AMG V-cycle per preconditioner application
+    /// (any matrix with a positive diagonal).
+    BicgstabAmg,
+    /// Conjugate gradients with a smoothed-aggregation AMG V-cycle (symmetric positive
+    /// definite systems only).
+    PcgAmg,
 }
 
 impl SolverKind {
-    pub const ALL: [SolverKind; 4] =
-        [SolverKind::BicgstabIlu0, SolverKind::SparseLu, SolverKind::PcgIc0, SolverKind::PcgJacobi];
+    pub const ALL: [SolverKind; 6] = [
+        SolverKind::BicgstabIlu0,
+        SolverKind::SparseLu,
+        SolverKind::PcgIc0,
+        SolverKind::PcgJacobi,
+        SolverKind::BicgstabAmg,
+        SolverKind::PcgAmg,
+    ];
     pub fn build(self, params: SolverParams) -> Box<dyn LinearSolver> {
         match self {
-            SolverKind::BicgstabIlu0 => Box::new(Bicgstab { params }),
+            SolverKind::BicgstabIlu0 => Box::new(Bicgstab { params, precond: BicgstabPreconditioner::Ilu0 }),
+            SolverKind::BicgstabAmg => Box::new(Bicgstab { params, precond: BicgstabPreconditioner::Amg }),
+            SolverKind::PcgAmg => Box::new(Pcg { params, precond: PcgPreconditioner::Amg }),
             SolverKind::SparseLu => Box::new(SparseLu),
             SolverKind::PcgIc0 => Box::new(Pcg { params, precond: PcgPreconditioner::Ic0 }),
             SolverKind::PcgJacobi => Box::new(Pcg { params, precond: PcgPreconditioner::Jacobi }),
@@ -83,11 +99,13 @@ impl SolverKind {
             SolverKind::SparseLu => "sparse-lu",
             SolverKind::PcgIc0 => "pcg-ic0",
             SolverKind::PcgJacobi => "pcg-jacobi",
+            SolverKind::BicgstabAmg => "bicgstab-amg",
+            SolverKind::PcgAmg => "pcg-amg",
         }
     }
     /// Whether the solver requires a symmetric positive definite matrix.
     pub fn needs_spd(self) -> bool {
-        matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi)
+        matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi | SolverKind::PcgAmg)
     }
 }
 
@@ -95,7 +113,7 @@ impl std::str::FromStr for SolverKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         SolverKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| {
-            format!("unknown solver '{s}' (expected bicgstab-ilu0, sparse-lu, pcg-ic0 or pcg-jacobi)")
+            format!("unknown solver '{s}' (expected bicgstab-ilu0, bicgstab-amg, sparse-lu, pcg-ic0, pcg-jacobi or pcg-amg)")
         })
     }
 }

@@ -62,11 +62,10 @@ impl Deflection {
                 m[k] += w * t[k];
             }
         });
-        let ws = st.weight_sum(&self.lattice);
-        if ws == 0.0 {
-            return [0.0; 3];
+        let inv = st.inv_weight_sum(&self.lattice);
+        for v in m.iter_mut() {
+            *v *= inv;
         }
-        let m = m.map(|v| v / ws);
         [
             m[0] * u[0] + m[3] * u[1] + m[4] * u[2],
             m[3] * u[0] + m[1] * u[1] + m[5] * u[2],
@@ -95,7 +94,7 @@ pub fn advect(
         match deflection {
             None => u,
             Some(d) => {
-                let du = d.apply(&st, crate::particles::bin_of(&dims, x), u, general);
+                let du = d.apply(&st, st.cell(&dims), u, general);
                 [u[0] + dt * du[0], u[1] + dt * du[1], u[2] + dt * du[2]]
             }
         }

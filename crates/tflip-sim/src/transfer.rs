@@ -138,8 +138,8 @@ impl<'a> VelocitySampler<'a> {
     /// Velocity at the point of `st` (m/s).
     #[inline]
     pub fn at(&self, st: &PointStencil) -> [f64; 3] {
-        [0, 1, 2].map(|a| {
-            let parts = &self.parts[a];
+        let mut u = [0.0; 3];
+        for (a, parts) in self.parts.iter().enumerate() {
             let mut s = st.interpolate(&parts[0].0, parts[0].1);
             if parts.len() > 1 {
                 for (l, v) in &parts[1..] {
@@ -147,8 +147,9 @@ impl<'a> VelocitySampler<'a> {
                 }
                 s /= parts.len() as f64;
             }
-            s
-        })
+            u[a] = s;
+        }
+        u
     }
     /// Velocities of this field and of `other` (same layout) at the point of `st`.
     #[inline]

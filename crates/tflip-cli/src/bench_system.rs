@@ -1,0 +1,143 @@
+//! `tflip bench-system DIR...`: solve systems written by `tflip export-system` with tflip's
+//! solvers and, in the same run, with PyAMG's smoothed aggregation (`--python`), and print
+//! the ratio.
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+use tflip_linsolve::{CsrMatrix, SolverKind, SolverParams};
+
+#[derive(Args)]
+pub struct BenchSystemArgs {
+    /// Directories written by `tflip export-system`.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// tflip solvers to run (SPD-only solvers are skipped on unsymmetric matrices).
+    #[arg(long, value_delimiter = ',', default_value = "bicgstab-ilu0,bicgstab-amg,pcg-ic0,pcg-amg")]
+    solvers: Vec<SolverKind>,
+    #[arg(long, default_value_t = 1e-10)]
+    tol: f64,
+    /// A Python with PyAMG (e.g. .venv/bin/python after `pip install -r
+    /// pyref/bench/requirements.txt`); omit to skip PyAMG.
+    #[arg(long)]
+    python: Option<PathBuf>,
+}
+
+fn header_and_lines(path: &Path) -> Result<(String, Vec<String>), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header = lines.next().ok_or_else(|| format!("{}: empty file", path.display()))?.to_string();
+    Ok((header, lines.filter(|l| !l.starts_with('%')).map(str::to_string).collect()))
+}
+
+fn bad(path: &Path, what: &str) -> String {
+    format!("{}: not a Matrix Market file of tflip export-system ({what})", path.display())
+}
+
+/// Read a `coordinate real general` Matrix Market matrix.
+pub fn read_matrix(path: &Path) -> Result<CsrMatrix, String> {
+    let (header, lines) = header_and_lines(path)?;
+    if !header.to_lowercase().starts_with("%%matrixmarket matrix coordinate real general") {
+        return Err(bad(path, "expected 'coordinate real general'"));
+    }
+    let size: Vec<usize> =
+        lines.first().ok_or_else(|| bad(path, "no size line"))?.split_whitespace().map(|v| v.parse()).collect::<Result<_, _>>().map_err(|_| bad(path, "size line"))?;
+    let [nr, nc, nnz] = size[..] else { return Err(bad(path, "size line needs 3 numbers")) };
+    if lines.len() != nnz + 1 {
+        return Err(bad(path, &format!("{} entries for nnz = {nnz}", lines.len() - 1)));
+    }
+    let mut rows = vec![Vec::new(); nr];
+    for (k, l) in lines[1..].iter().enumerate() {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        let parse = || -> Option<(usize, usize, f64)> { Some((f.first()?.parse().ok()?, f.get(1)?.parse().ok()?, f.get(2)?.parse().ok()?)) };
+        let (i, j, v) = parse().ok_or_else(|| bad(path, &format!("entry {}", k + 1)))?;
+        if i == 0 || j == 0 || i > nr || j > nc {
+            return Err(bad(path, &format!("entry {} index out of range", k + 1)));
+        }
+        rows[i - 1].push((j - 1, v));
+    }
+    Ok(CsrMatrix::from_rows(nc, rows))
+}
+
+/// Read an `array real general` Matrix Market column vector.
+pub fn read_vector(path: &Path) -> Result<Vec<f64>, String> {
+    let (header, lines) = header_and_lines(path)?;
+    if !header.to_lowercase().starts_with("%%matrixmarket matrix array real general") {
+        return Err(bad(path, "expected 'array real general'"));
+    }
+    let n: usize = lines.first().and_then(|l| l.split_whitespace().next()?.parse().ok()).ok_or_else(|| bad(path, "size line"))?;
+    let v: Vec<f64> = lines[1..].iter().map(|l| l.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad(path, "value"))?;
+    if v.len() != n {
+        return Err(bad(path, &format!("{} values for n = {n}", v.len())));
+    }
+    Ok(v)
+}
+
+pub fn run(a: BenchSystemArgs) -> Result<(), String> {
+    println!("# tflip bench-system: {} rayon threads, rtol {:e}", rayon::current_num_threads(), a.tol);
+    println!("| system | unknowns | nnz | solver | seconds | iterations | rel. residual | PyAMG s / this s |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let params = SolverParams { rel_tol: a.tol, max_iters: 2000 };
+    for d in &a.dirs {
+        let m = read_matrix(&d.join("matrix.mtx"))?;
+        let b = read_vector(&d.join("rhs.mtx"))?;
+        if b.len() != m.nrows {
+            return Err(format!("{}: rhs has {} values for {} rows", d.display(), b.len(), m.nrows));
+        }
+        let name = d.file_name().map_or_else(|| d.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let symmetric = m.asymmetry() <= 1e-12;
+        let pyamg = match &a.python {
+            None => None,
+            Some(py) => {
+                let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pyref/bench/pyamg_solve.py");
+                let out = Command::new(py)
+                    .arg(&script)
+                    .arg(d)
+                    .arg(a.tol.to_string())
+                    .output()
+                    .map_err(|e| format!("{}: {e}", py.display()))?;
+                if !out.status.success() {
+                    return Err(format!("PyAMG on {}: {}", d.display(), String::from_utf8_lossy(&out.stderr)));
+                }
+                let v: serde_json::Value =
+                    serde_json::from_slice(&out.stdout).map_err(|e| format!("PyAMG output: {e}"))?;
+                Some(v)
+            }
+        };
+        let py_total = pyamg.as_ref().map(|v| v["setup_s"].as_f64().unwrap_or(0.0) + v["solve_s"].as_f64().unwrap_or(0.0));
+        for &kind in &a.solvers {
+            if kind.needs_spd() && !symmetric {
+                println!("| {name} | {} | {} | {} | – | – | – | skipped: unsymmetric |", m.nrows, m.nnz(), kind.name());
+                continue;
+            }
+            let mut x = vec![0.0; m.nrows];
+            let t = Instant::now();
+            let r = kind.build(params).solve(&m, &b, &mut x);
+            let s = t.elapsed().as_secs_f64();
+            match r {
+                Ok(info) => println!(
+                    "| {name} | {} | {} | {} | {s:.3} | {} | {:.2e} | {} |",
+                    m.nrows,
+                    m.nnz(),
+                    kind.name(),
+                    info.iterations,
+                    info.rel_residual,
+                    py_total.map_or("–".into(), |p| format!("{:.2}", p / s))
+                ),
+                Err(e) => println!("| {name} | {} | {} | {} | {s:.3} | – | – | failed: {e} |", m.nrows, m.nnz(), kind.name()),
+            }
+        }
+        if let (Some(v), Some(total)) = (&pyamg, py_total) {
+            println!(
+                "| {name} | {} | {} | PyAMG SA + {} (setup {:.3} s) | {total:.3} | {} | {:.2e} | 1 |",
+                m.nrows,
+                m.nnz(),
+                v["accel"].as_str().unwrap_or("?"),
+                v["setup_s"].as_f64().unwrap_or(f64::NAN),
+                v["iterations"],
+                v["rel_residual"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(())
+}
