@@ -219,18 +219,6 @@ impl PointStencil {
         let s = az.w[0] * (ay.w[0] * row(r[0]) + ay.w[1] * row(r[1])) + az.w[1] * (ay.w[0] * row(r[2]) + ay.w[1] * row(r[3]));
         s * (ax.inv * ay.inv * az.inv)
     }
-    /// [`Self::interpolate`] of two fields on the same lattice with one set of weights.
-    #[inline(always)]
-    pub fn interpolate2(&self, l: &Lattice, a: &[f64], b: &[f64]) -> (f64, f64) {
-        let (r, [ax, ay, az]) = self.block(l);
-        let row = |v: &[f64], r: usize| ax.w[0] * v[r + ax.idx[0]] + ax.w[1] * v[r + ax.idx[1]];
-        let tri = |v: &[f64]| {
-            az.w[0] * (ay.w[0] * row(v, r[0]) + ay.w[1] * row(v, r[1]))
-                + az.w[1] * (ay.w[0] * row(v, r[2]) + ay.w[1] * row(v, r[3]))
-        };
-        let inv = ax.inv * ay.inv * az.inv;
-        (tri(a) * inv, tri(b) * inv)
-    }
 }
 
 /// Where a velocity component is stored: a lattice, the component it holds, and its array

@@ -121,6 +121,8 @@ pub struct VelocitySampler<'a> {
     dims: GridDims,
     /// Per velocity component: the lattices (1, or 3 with edges) and their arrays.
     parts: [Vec<(Lattice, &'a [f64])>; 3],
+    /// `1 / parts per component` (1 or ⅓).
+    inv_parts: f64,
 }
 
 impl<'a> VelocitySampler<'a> {
@@ -130,7 +132,8 @@ impl<'a> VelocitySampler<'a> {
         for c in velocity_components(&dims, vel.edges.is_some()) {
             parts[c.comp.index()].push((c.lattice, vel.component(c.storage)));
         }
-        VelocitySampler { dims, parts }
+        let inv_parts = 1.0 / parts[0].len() as f64;
+        VelocitySampler { dims, parts, inv_parts }
     }
     pub fn dims(&self) -> &GridDims {
         &self.dims
@@ -145,33 +148,11 @@ impl<'a> VelocitySampler<'a> {
                 for (l, v) in &parts[1..] {
                     s += st.interpolate(l, v);
                 }
-                s /= parts.len() as f64;
+                s *= self.inv_parts; // the mean (a multiply: a division here was the loop's longest latency)
             }
             u[a] = s;
         }
         u
-    }
-    /// Velocities of this field and of `other` (same layout) at the point of `st`.
-    #[inline]
-    pub fn at2(&self, other: &VelocitySampler, st: &PointStencil) -> ([f64; 3], [f64; 3]) {
-        let mut a = [0.0; 3];
-        let mut b = [0.0; 3];
-        for d in 0..3 {
-            let (pa, pb) = (&self.parts[d], &other.parts[d]);
-            let (mut sa, mut sb) = st.interpolate2(&pa[0].0, pa[0].1, pb[0].1);
-            if pa.len() > 1 {
-                for (x, y) in pa[1..].iter().zip(&pb[1..]) {
-                    let (u, v) = st.interpolate2(&x.0, x.1, y.1);
-                    sa += u;
-                    sb += v;
-                }
-                sa /= pa.len() as f64;
-                sb /= pa.len() as f64;
-            }
-            a[d] = sa;
-            b[d] = sb;
-        }
-        (a, b)
     }
 }
 
@@ -185,14 +166,23 @@ pub fn sample_velocity(vel: &StaggeredVelocity, x: [f64; 3]) -> [f64; 3] {
 pub const PARTICLE_CHUNK: usize = 2048;
 
 /// FLIP/PIC update of the particle velocities from the new and the saved grid.
+///
+/// Interpolation is linear, so `(1−α)(u_p + I û_new − I û_saved) + α I û_new` is computed as
+/// `(1−α) u_p + I w` with the one grid `w = û_new − (1−α) û_saved`: one interpolation per
+/// particle instead of two (equal up to rounding; `tests/transfers.rs` checks both limits).
 pub fn grid_to_particles(p: &mut Particles, new: &StaggeredVelocity, saved: &StaggeredVelocity, alpha: f64) {
-    let (sn, so) = (VelocitySampler::new(new), VelocitySampler::new(saved));
     let dims = new.faces.dims;
+    let mut w = new.clone();
+    for c in velocity_components(&dims, new.edges.is_some()) {
+        let old = saved.component(c.storage);
+        w.component_mut(c.storage).par_iter_mut().zip(old.par_iter()).for_each(|(u, o)| *u -= (1.0 - alpha) * o);
+    }
+    let sw = VelocitySampler::new(&w);
     p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(vs, xs)| {
         for (v, x) in vs.iter_mut().zip(xs) {
-            let (un, uo) = sn.at2(&so, &PointStencil::new(&dims, *x));
+            let iw = sw.at(&PointStencil::new(&dims, *x));
             for d in 0..3 {
-                v[d] = (1.0 - alpha) * (v[d] + un[d] - uo[d]) + alpha * un[d];
+                v[d] = (1.0 - alpha) * v[d] + iw[d];
             }
         }
     });
