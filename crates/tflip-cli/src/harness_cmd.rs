@@ -51,7 +51,7 @@ pub fn table1(a: Table1Args) -> Result<(), String> {
         write_atomic(&p, &md)?;
     }
     if let Some(p) = a.json {
-        write_atomic(&p, &table1::to_json(&rows))?;
+        write_atomic(&p, &table1::to_json(&rows, &machine::description()))?;
     }
     Ok(())
 }
@@ -72,8 +72,9 @@ pub fn table1_merge(a: Table1MergeArgs) -> Result<(), String> {
         .iter()
         .map(|f| std::fs::read_to_string(f).map(|t| (f.display().to_string(), t)).map_err(|e| format!("{}: {e}", f.display())))
         .collect::<Result<Vec<_>, _>>()?;
-    let rows = table1::merge(&texts)?;
-    let md = table1::markdown(&rows, &format!("merged from {} shard files", a.files.len()));
+    let (rows, machines) = table1::merge(&texts)?;
+    let ran_on = if machines.iter().all(|m| m.is_empty()) { "machines not recorded".to_string() } else { machines.join("; ") };
+    let md = table1::markdown(&rows, &format!("{ran_on}; merged from {} shard files", a.files.len()));
     println!("{md}");
     if let Some(p) = a.out {
         write_atomic(&p, &md)?;

@@ -23,10 +23,13 @@ struct RowRecord {
     particles: usize,
     seconds_per_frame: f64,
     seconds: f64,
+    /// The machine the row ran on (`machine::description`).
+    #[serde(default)]
+    machine: String,
 }
 
-/// The rows as JSON.
-pub fn to_json(rows: &[Row]) -> String {
+/// The rows as JSON, each with the description of the machine that ran it.
+pub fn to_json(rows: &[Row], machine: &str) -> String {
     let r: Vec<RowRecord> = rows
         .iter()
         .map(|r| RowRecord {
@@ -35,14 +38,17 @@ pub fn to_json(rows: &[Row]) -> String {
             particles: r.particles,
             seconds_per_frame: r.seconds_per_frame,
             seconds: r.seconds,
+            machine: machine.to_string(),
         })
         .collect();
     serde_json::to_string_pretty(&r).expect("rows serialize") + "\n"
 }
 
-/// Merge shards' JSON (each a list of rows) into Table 1 order; a row twice is an error.
-pub fn merge(jsons: &[(String, String)]) -> Result<Vec<Row>, String> {
+/// Merge shards' JSON (each a list of rows) into Table 1 order, with the distinct machine
+/// descriptions found; a row twice is an error.
+pub fn merge(jsons: &[(String, String)]) -> Result<(Vec<Row>, Vec<String>), String> {
     let mut rows: Vec<Row> = Vec::new();
+    let mut machines: Vec<String> = Vec::new();
     for (file, text) in jsons {
         let recs: Vec<RowRecord> = serde_json::from_str(text).map_err(|e| format!("{file}: {e}"))?;
         for r in recs {
@@ -50,11 +56,14 @@ pub fn merge(jsons: &[(String, String)]) -> Result<Vec<Row>, String> {
             if rows.iter().any(|x| x.exp.name == r.name) {
                 return Err(format!("{file}: row '{}' appears in more than one shard", r.name));
             }
+            if !machines.contains(&r.machine) {
+                machines.push(r.machine.clone());
+            }
             rows.push(Row { exp, frames: r.frames, particles: r.particles, seconds_per_frame: r.seconds_per_frame, seconds: r.seconds });
         }
     }
     rows.sort_by_key(|r| TABLE1.iter().position(|e| e.name == r.exp.name));
-    Ok(rows)
+    Ok((rows, machines))
 }
 
 /// Run the rows (all, or those whose name contains `only`; of those, the shard's) for
@@ -116,4 +125,26 @@ pub fn markdown(rows: &[Row], machine: &str) -> String {
         .unwrap();
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(name: &str, spf: f64) -> Row {
+        Row { exp: *TABLE1.iter().find(|e| e.name == name).unwrap(), frames: 7, particles: 11, seconds_per_frame: spf, seconds: 7.0 * spf }
+    }
+
+    #[test]
+    fn shards_merge_into_table_order_and_a_row_twice_is_refused() {
+        let a = to_json(&[row("dam", 0.5), row("new (face+edge)", 0.1)], "machine A");
+        let b = to_json(&[row("pool", 0.2)], "machine B");
+        let (rows, machines) = merge(&[("a".into(), a.clone()), ("b".into(), b)]).unwrap();
+        let names: Vec<&str> = rows.iter().map(|r| r.exp.name).collect();
+        assert_eq!(names, ["pool", "dam", "new (face+edge)"]);
+        assert_eq!(machines, ["machine A", "machine B"]);
+        assert_eq!((rows[1].frames, rows[1].particles, rows[1].seconds_per_frame), (7, 11, 0.5));
+        assert!(matches!(merge(&[("a".into(), a.clone()), ("again".into(), a)]), Err(e) if e.contains("more than one shard")));
+        assert!(merge(&[("x".into(), "[{\"name\": \"nope\", \"frames\": 1, \"particles\": 1, \"seconds_per_frame\": 1.0, \"seconds\": 1.0}]".into())]).is_err());
+    }
 }
