@@ -30,6 +30,10 @@ pub struct BenchArgs {
     /// Largest number of unknowns given to the direct LU (its cost grows fast).
     #[arg(long, default_value_t = 40_000)]
     lu_max: usize,
+    /// Also write every system to DIR/n<N>_<field>_<method>/ (as `tflip export-system`
+    /// does), e.g. for `tflip bench-system … --python` (PyAMG on the same systems).
+    #[arg(long)]
+    export: Option<std::path::PathBuf>,
 }
 
 pub fn run(a: BenchArgs) -> Result<(), String> {
@@ -63,6 +67,14 @@ pub fn run(a: BenchArgs) -> Result<(), String> {
                 });
                 neumann_to_solid(method, &ctx, &mut vel);
                 let b: Vec<f64> = divergence_field(method, &ctx, &vel).iter().map(|v| -v).collect();
+                if let Some(dir) = &a.export {
+                    let meta = serde_json::json!({
+                        "bench": "bench-projection", "n": n, "field": fname, "method": method.to_string(),
+                        "unknowns": sys.num_unknowns(), "nnz": sys.matrix.nnz(), "asymmetry": asym,
+                    });
+                    let d = dir.join(format!("n{n}_{fname}_{method}"));
+                    crate::export_cmd::write_system(&d, &sys, &b, &format!("tflip bench-projection n {n} {fname} {method}"), meta)?;
+                }
                 for &kind in &a.solvers {
                     let head = format!(
                         "| {n} | {fname} | {method} | {} | {} | {asym:.1e} | {t_asm:.3} | {} |",

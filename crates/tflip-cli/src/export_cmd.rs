@@ -46,6 +46,38 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
     })
 }
 
+/// Write a system as `matrix.mtx`, `rhs.mtx`, `unknown_cell.txt` and `system.json` in `dir`
+/// (created if needed), each file atomically.
+pub fn write_system(
+    dir: &Path,
+    sys: &tflip_projection::TPoissonSystem,
+    b: &[f64],
+    title: &str,
+    meta: serde_json::Value,
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let m = &sys.matrix;
+    let mut mtx = String::with_capacity(m.nnz() * 40);
+    let _ = writeln!(mtx, "%%MatrixMarket matrix coordinate real general");
+    let _ = writeln!(mtx, "% {title}: A = -(T-Laplacian), 1/m^2");
+    let _ = writeln!(mtx, "{} {} {}", m.nrows, m.ncols, m.nnz());
+    for i in 0..m.nrows {
+        let (c, v) = m.row(i);
+        for (j, x) in c.iter().zip(v) {
+            let _ = writeln!(mtx, "{} {} {:e}", i + 1, j + 1, x);
+        }
+    }
+    write_atomic(&dir.join("matrix.mtx"), &mtx)?;
+    let mut rhs = format!("%%MatrixMarket matrix array real general\n% b = -div(u*), 1/s\n{} 1\n", b.len());
+    for v in b {
+        let _ = writeln!(rhs, "{v:e}");
+    }
+    write_atomic(&dir.join("rhs.mtx"), &rhs)?;
+    let cells: String = sys.unknown_cell.iter().map(|c| format!("{c}\n")).collect();
+    write_atomic(&dir.join("unknown_cell.txt"), &cells)?;
+    write_atomic(&dir.join("system.json"), &format!("{meta:#}\n"))
+}
+
 pub fn run(a: ExportArgs) -> Result<(), String> {
     if a.step == 0 {
         return Err("--step must be at least 1".into());
@@ -62,31 +94,12 @@ pub fn run(a: ExportArgs) -> Result<(), String> {
     neumann_to_solid(method, &ctx, &mut vel);
     let sys = assemble(method, &ctx);
     let b: Vec<f64> = divergence_field(method, &ctx, &vel).iter().map(|v| -v).collect();
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let m = &sys.matrix;
-    let mut mtx = String::with_capacity(m.nnz() * 40);
-    let _ = writeln!(mtx, "%%MatrixMarket matrix coordinate real general");
-    let _ = writeln!(mtx, "% tflip {} step {} method {}: A = -(T-Laplacian), 1/m^2", scene.name, a.step, method);
-    let _ = writeln!(mtx, "{} {} {}", m.nrows, m.ncols, m.nnz());
-    for i in 0..m.nrows {
-        let (c, v) = m.row(i);
-        for (j, x) in c.iter().zip(v) {
-            let _ = writeln!(mtx, "{} {} {:e}", i + 1, j + 1, x);
-        }
-    }
-    write_atomic(&a.out.join("matrix.mtx"), &mtx)?;
-    let mut rhs = format!("%%MatrixMarket matrix array real general\n% b = -div(u*), 1/s\n{} 1\n", b.len());
-    for v in &b {
-        let _ = writeln!(rhs, "{v:e}");
-    }
-    write_atomic(&a.out.join("rhs.mtx"), &rhs)?;
-    let cells: String = sys.unknown_cell.iter().map(|c| format!("{c}\n")).collect();
-    write_atomic(&a.out.join("unknown_cell.txt"), &cells)?;
     let meta = serde_json::json!({
         "scene": scene.name, "step": a.step, "method": method.to_string(), "grid": scene.size, "h": scene.h,
-        "unknowns": m.nrows, "nnz": m.nnz(), "asymmetry": m.asymmetry(),
+        "unknowns": sys.matrix.nrows, "nnz": sys.matrix.nnz(), "asymmetry": sys.matrix.asymmetry(),
     });
-    write_atomic(&a.out.join("system.json"), &format!("{meta:#}\n"))?;
+    write_system(&a.out, &sys, &b, &format!("tflip {} step {} method {}", scene.name, a.step, method), meta)?;
+    let m = &sys.matrix;
     eprintln!("tflip export-system: {} unknowns, {} non-zeros → {}", m.nrows, m.nnz(), a.out.display());
     Ok(())
 }

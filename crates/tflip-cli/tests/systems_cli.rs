@@ -1,0 +1,66 @@
+//! `tflip export-system`, `tflip bench-system` and `tflip bench-step` end to end.
+use std::process::Command;
+
+fn tflip(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip")).args(args).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).to_string(), String::from_utf8_lossy(&out.stderr).to_string())
+}
+
+const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/comparison_face_edge.toml");
+
+#[test]
+fn exported_system_is_complete_and_solves_in_bench_system() {
+    let dir = std::env::temp_dir().join(format!("tflip-export-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (ok, _, err) = tflip(&["export-system", SCENE, "--step", "2", "--out", d]);
+    assert!(ok, "{err}");
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("system.json")).unwrap()).unwrap();
+    let (n, nnz) = (meta["unknowns"].as_u64().unwrap() as usize, meta["nnz"].as_u64().unwrap() as usize);
+    assert_eq!(n, 1600, "the 16×10×10 block's cells are the unknowns at step 2");
+    let mtx = std::fs::read_to_string(dir.join("matrix.mtx")).unwrap();
+    let lines: Vec<&str> = mtx.lines().filter(|l| !l.starts_with('%')).collect();
+    assert!(mtx.starts_with("%%MatrixMarket matrix coordinate real general"));
+    assert_eq!(lines[0], format!("{n} {n} {nnz}"));
+    assert_eq!(lines.len(), 1 + nnz);
+    let cells: Vec<usize> = std::fs::read_to_string(dir.join("unknown_cell.txt")).unwrap().lines().map(|l| l.parse().unwrap()).collect();
+    assert_eq!(cells.len(), n);
+    assert!(cells.windows(2).all(|w| w[0] < w[1]) && *cells.last().unwrap() < 30 * 30 * 30);
+    assert!(!std::fs::read_dir(&dir).unwrap().any(|e| e.unwrap().path().to_string_lossy().ends_with(".tmp")), "temporary files left");
+    // The direct and an iterative solver both reach their tolerance on the file's system.
+    let (ok, out, err) = tflip(&["bench-system", d, "--solvers", "sparse-lu,bicgstab-ilu0"]);
+    assert!(ok, "{err}");
+    let rows: Vec<&str> = out.lines().filter(|l| l.contains("| sparse-lu |") || l.contains("| bicgstab-ilu0 |")).collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    for r in rows {
+        let res: f64 = r.split('|').nth(7).unwrap().trim().parse().unwrap_or_else(|_| panic!("no residual in {r}"));
+        assert!(res <= 1e-10, "{r}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn export_and_bench_report_bad_input() {
+    let (ok, _, err) = tflip(&["export-system", SCENE, "--step", "0", "--out", "/tmp/x"]);
+    assert!(!ok && err.contains("--step must be at least 1"), "{err}");
+    let empty = std::env::temp_dir().join(format!("tflip-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&empty).unwrap();
+    let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap()]);
+    assert!(!ok && err.contains("matrix.mtx"), "{err}");
+    std::fs::write(empty.join("matrix.mtx"), "%%MatrixMarket matrix coordinate real general\n2 2 3\n1 1 1.0\n").unwrap();
+    std::fs::write(empty.join("rhs.mtx"), "%%MatrixMarket matrix array real general\n2 1\n1\n1\n").unwrap();
+    let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap()]);
+    assert!(!ok && err.contains("1 entries for nnz = 3"), "{err}");
+    std::fs::remove_dir_all(&empty).ok();
+}
+
+#[test]
+fn bench_step_prints_every_stage_against_the_measured_bandwidth() {
+    let (ok, out, err) = tflip(&["bench-step", SCENE, "--steps", "2"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("copy bandwidth measured now"), "{out}");
+    for stage in ["sort", "p2g", "classify", "save-grid", "gravity", "surface-tensor", "projection", "g2p", "advect-tensor"] {
+        let row = out.lines().find(|l| l.starts_with(&format!("| {stage} |"))).unwrap_or_else(|| panic!("no {stage} row:\n{out}"));
+        let ratio: f64 = row.split('|').nth(6).unwrap().trim().parse().unwrap();
+        assert!(ratio.is_finite() && ratio > 0.0, "{row}");
+    }
+}
