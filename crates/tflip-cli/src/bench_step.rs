@@ -6,7 +6,7 @@
 //!
 //! | stage | bytes per step (N particles, S stored velocity samples, C cells) |
 //! |---|---|
-//! | sort | 104 N (read x, v; write x, v; write and read a 4-byte key) |
+//! | sort | 112 N (read x, v; write x, v; write and read an 8-byte key) |
 //! | p2g | 48 N (read x, v) + 24 S' (write the accumulators once; S' = samples of the accumulation lattices) + 8 S |
 //! | g2p | 72 N (read x, read and write v) + 16 S (two grids) |
 //! | advect, advect-tensor | 48 N (read and write x) + 8 S (+ 48 C for the tensor deflection) |
@@ -98,7 +98,7 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
     for (t, b0) in pipeline.timings().iter().zip(before) {
         let s = (t.seconds - b0) / steps;
         let (bytes, per, unit) = match t.name {
-            "sort" => (104.0 * n, n, "particles/s"),
+            "sort" => (112.0 * n, n, "particles/s"),
             "p2g" => (48.0 * n + 24.0 * acc_samples + 8.0 * samples, n, "particles/s"),
             "g2p" => (72.0 * n + 16.0 * samples, n, "particles/s"),
             "advect" => (48.0 * n + 8.0 * samples, n, "particle-steps/s"),

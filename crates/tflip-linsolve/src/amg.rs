@@ -337,7 +337,6 @@ impl Amg {
         while cur.nrows > MAX_COARSE && levels.len() < MAX_LEVELS {
             let inv_diag = inverse_diagonal(&cur)?;
             let diag: Vec<f64> = inv_diag.iter().map(|v| 1.0 / v).collect();
-            let rho = spectral_radius(&cur, &inv_diag);
             let strong = strength(&cur, &diag, THETA);
             let (agg, nc) = aggregate(&strong);
             if nc as f64 > 0.9 * cur.nrows as f64 || nc == 0 {
@@ -370,11 +369,13 @@ impl Amg {
             // The smoother's interval must contain the spectrum: a power-iteration estimate
             // can fall short of it (and Chebyshev then amplifies what lies above), so the
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
-            let hi = gershgorin(&cur, &inv_diag).max(rho);
+            let hi = gershgorin(&cur, &inv_diag);
             levels.push(Level { a: cur, inv_diag, lo: hi / 30.0, hi, p, r });
             cur = coarse;
         }
-        if cur.nrows > 4 * MAX_COARSE.max(1000) {
+        // A stalled coarsening leaves more than MAX_COARSE unknowns for the dense LU; beyond
+        // 3 × MAX_COARSE (a ~2 GFlop factorization) that is refused rather than run.
+        if cur.nrows > 3 * MAX_COARSE {
             return Err(SolveError::Factorization(format!(
                 "AMG: coarsening stalled with {} unknowns (no strong connections to aggregate)",
                 cur.nrows

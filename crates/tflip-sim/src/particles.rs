@@ -105,11 +105,11 @@ impl CellBins {
 /// Reorder `p` by cell (stable counting sort) and return the bins. Keys are computed in
 /// parallel; the permutation is serial; no step depends on the thread count.
 pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
-    let keys: Vec<u32> = p.x.par_iter().map(|x| bin_of(dims, *x) as u32).collect();
+    let keys: Vec<usize> = p.x.par_iter().map(|x| bin_of(dims, *x)).collect();
     let cells = dims.num_cells();
     let mut start = vec![0usize; cells + 1];
     for &k in &keys {
-        start[k as usize + 1] += 1;
+        start[k + 1] += 1;
     }
     for c in 0..cells {
         start[c + 1] += start[c];
@@ -121,7 +121,7 @@ pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
     let mut x = vec![[0.0; 3]; p.len()];
     let mut v = vec![[0.0; 3]; p.len()];
     for (i, &k) in keys.iter().enumerate() {
-        let j = &mut next[k as usize];
+        let j = &mut next[k];
         x[*j] = p.x[i];
         v[*j] = p.v[i];
         *j += 1;
