@@ -9,22 +9,7 @@
 //! `c`, `c − e_a`, `c − e_b`, `c − e_a − e_b`; along `a` and `b` the index runs `0..=n`.
 //! It stores the two components `(u_a, u_b)` (eq. 4.13, 4.15).
 use crate::dims::{Axis, Cell, GridDims};
-use crate::layout::{velocity_components, Lattice, Storage};
-
-/// Coordinates of linear index `idx` in an array of `shape` (x fastest).
-#[inline]
-pub fn staggered_cell(shape: [usize; 3], idx: usize) -> Cell {
-    [(idx % shape[0]) as i64, ((idx / shape[0]) % shape[1]) as i64, (idx / (shape[0] * shape[1])) as i64]
-}
-
-#[inline]
-fn staggered_index(shape: [usize; 3], c: Cell) -> Option<usize> {
-    if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < shape[a]) {
-        Some(c[0] as usize + shape[0] * (c[1] as usize + shape[1] * c[2] as usize))
-    } else {
-        None
-    }
-}
+use crate::layout::{staggered_cell, staggered_index, velocity_components, Lattice, Storage};
 
 /// Normal velocity at every MAC face, one array per axis.
 #[derive(Clone, Debug, PartialEq)]

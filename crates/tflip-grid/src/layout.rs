@@ -18,6 +18,22 @@
 //! cell lattice.
 use crate::dims::{Axis, Cell, GridDims};
 
+/// Coordinates of linear index `idx` in an array of `shape` (x fastest).
+#[inline]
+pub fn staggered_cell(shape: [usize; 3], idx: usize) -> Cell {
+    [(idx % shape[0]) as i64, ((idx / shape[0]) % shape[1]) as i64, (idx / (shape[0] * shape[1])) as i64]
+}
+
+/// Linear index of `c` in an array of `shape` (x fastest), `None` outside.
+#[inline]
+pub fn staggered_index(shape: [usize; 3], c: Cell) -> Option<usize> {
+    if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < shape[a]) {
+        Some(c[0] as usize + shape[0] * (c[1] as usize + shape[1] * c[2] as usize))
+    } else {
+        None
+    }
+}
+
 /// One staggered lattice of a grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lattice {
@@ -64,18 +80,12 @@ impl Lattice {
     /// Linear index of sample `c`, `None` outside the lattice.
     #[inline]
     pub fn index(&self, c: Cell) -> Option<usize> {
-        let s = self.shape;
-        if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < s[a]) {
-            Some(c[0] as usize + s[0] * (c[1] as usize + s[1] * c[2] as usize))
-        } else {
-            None
-        }
+        staggered_index(self.shape, c)
     }
     /// Sample coordinates of a linear index.
     #[inline]
     pub fn cell_of(&self, idx: usize) -> Cell {
-        let s = self.shape;
-        [(idx % s[0]) as i64, ((idx / s[0]) % s[1]) as i64, (idx / (s[0] * s[1])) as i64]
+        staggered_cell(self.shape, idx)
     }
     /// Position (m) of sample `c`.
     #[inline]
@@ -102,6 +112,16 @@ impl Lattice {
     /// cells at its coordinates minus 0 or 1 per axis): `[lo, hi + 1]`.
     pub fn touching(&self, lo: Cell, hi: Cell) -> Option<[std::ops::Range<usize>; 3]> {
         self.sub_box(lo, [hi[0] + 1, hi[1] + 1, hi[2] + 1])
+    }
+    /// Linear index and coordinates of every sample in the index ranges `r` (from
+    /// [`Self::sub_box`] or [`Self::touching`]), in storage order.
+    pub fn samples_in(&self, r: [std::ops::Range<usize>; 3]) -> impl Iterator<Item = (usize, Cell)> + '_ {
+        let [bx, by, bz] = r;
+        bz.flat_map(move |z| {
+            let bx = bx.clone();
+            by.clone().flat_map(move |y| bx.clone().map(move |x| [x as i64, y as i64, z as i64]))
+        })
+        .map(|c| (self.index(c).expect("sample ranges inside the lattice"), c))
     }
     /// Samples per z-plane.
     #[inline]
@@ -189,12 +209,6 @@ impl PointStencil {
                 }
             }
         }
-    }
-    /// Sum of the weights inside the lattice (1 inside the sampled region, up to rounding).
-    #[inline]
-    pub fn weight_sum(&self, l: &Lattice) -> f64 {
-        let [ax, ay, az] = self.on(l);
-        (ax.w[0] + ax.w[1]) * (ay.w[0] + ay.w[1]) * (az.w[0] + az.w[1])
     }
     /// `1 / weight_sum` with the interior value exactly 1 (0 where no sample has weight).
     #[inline(always)]
@@ -290,7 +304,10 @@ mod tests {
             // Points strictly inside the lattice's hull.
             for x in [[0.61, 0.47, 0.42], [0.9, 0.6, 0.5], [1.0, 0.75, 0.45]] {
                 let st = PointStencil::new(&d, x);
-                assert!((st.weight_sum(&l) - 1.0).abs() < 1e-15);
+                let mut sum = 0.0;
+                st.for_each(&l, |_, w| sum += w);
+                assert!((sum - 1.0).abs() < 1e-15);
+                assert_eq!(st.inv_weight_sum(&l), 1.0);
                 assert!((st.interpolate(&l, &vals) - f(x)).abs() < 1e-12, "{l:?} at {x:?}");
             }
         }

@@ -18,6 +18,6 @@ mod tensor;
 
 pub use cells::{CellClass, CellClasses};
 pub use dims::{offset, Axis, Cell, GridDims};
-pub use fields::{staggered_cell, EdgeField, FaceField, StaggeredVelocity};
-pub use layout::{Lattice, PointStencil};
+pub use fields::{EdgeField, FaceField, StaggeredVelocity};
+pub use layout::{staggered_cell, Lattice, PointStencil};
 pub use tensor::{Tensor, TensorError, TensorField, WestinMeasures};

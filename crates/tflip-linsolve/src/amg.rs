@@ -389,11 +389,6 @@ impl Amg {
     pub fn sizes(&self) -> Vec<usize> {
         self.levels.iter().map(|l| l.a.nrows).chain([self.coarse_a.nrows]).collect()
     }
-    /// Operator complexity: non-zeros of all levels over those of the finest.
-    pub fn complexity(&self) -> f64 {
-        let total: usize = self.levels.iter().map(|l| l.a.nnz()).sum::<usize>() + self.coarse_a.nnz();
-        total as f64 / self.levels.first().map_or(self.coarse_a.nnz(), |l| l.a.nnz()).max(1) as f64
-    }
 
     /// `z ≈ A⁻¹ r`: one V(1,1) cycle from zero.
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {

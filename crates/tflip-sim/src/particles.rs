@@ -54,19 +54,18 @@ pub fn cell_of(x: [f64; 3], h: f64) -> Cell {
 
 /// Fluid where a particle is (and the cell is not solid), empty elsewhere, solid kept.
 pub fn classify(solids: &CellClasses, particles: &Particles) -> CellClasses {
-    classify_with(solids, particles.x.iter().filter_map(|x| solids.dims.try_index(cell_of(*x, solids.dims.h))))
-}
-
-fn classify_with(solids: &CellClasses, occupied: impl Iterator<Item = usize>) -> CellClasses {
+    let dims = solids.dims;
     let mut c = solids.clone();
     for v in c.classes.iter_mut() {
         if *v != CellClass::Solid {
             *v = CellClass::Empty;
         }
     }
-    for i in occupied {
-        if c.classes[i] != CellClass::Solid {
-            c.classes[i] = CellClass::Fluid;
+    for x in &particles.x {
+        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
+            if c.classes[i] != CellClass::Solid {
+                c.classes[i] = CellClass::Fluid;
+            }
         }
     }
     c
@@ -93,9 +92,6 @@ impl CellBins {
     #[inline]
     pub fn range(&self, c0: usize, c1: usize) -> std::ops::Range<usize> {
         self.start[c0]..self.start[c1]
-    }
-    pub fn count(&self, c: usize) -> usize {
-        self.start[c + 1] - self.start[c]
     }
     pub fn total(&self) -> usize {
         *self.start.last().unwrap_or(&0)

@@ -25,27 +25,17 @@ pub fn eta(t_nn: f64) -> f64 {
     (2.0 * t_nn - 1.0).min(1.0)
 }
 
-/// Indices (with coordinates) of the samples of `l` that can touch a fluid cell.
-fn near_fluid(ctx: &OpContext, l: &Lattice) -> Vec<(usize, Cell)> {
-    let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return Vec::new() };
-    let Some([bx, by, bz]) = l.touching(lo, hi) else { return Vec::new() };
-    let mut out = Vec::new();
-    for z in bz {
-        for y in by.clone() {
-            for x in bx.clone() {
-                let at = [x as i64, y as i64, z as i64];
-                out.push((l.index(at).expect("inside the lattice"), at));
-            }
-        }
-    }
-    out
+/// The samples of `l` that can touch a cell of the fluid box `bx` (`None`: no fluid).
+fn near_fluid(l: &Lattice, bx: Option<(Cell, Cell)>) -> impl Iterator<Item = (usize, Cell)> + '_ {
+    bx.and_then(|(lo, hi)| l.touching(lo, hi)).into_iter().flat_map(move |r| l.samples_in(r))
 }
 
 /// Eqs. 3.18–3.19 on every fluid–empty face.
 pub fn face_eta_rule(ctx: &OpContext, vel: &mut StaggeredVelocity, otherwise: EtaOtherwise) {
+    let fluid = ctx.classes.bounding_box(CellClass::Fluid);
     for a in Axis::ALL {
         let f = &mut vel.faces;
-        for (idx, at) in near_fluid(ctx, &Lattice::faces(&ctx.dims, a)) {
+        for (idx, at) in near_fluid(&Lattice::faces(&ctx.dims, a), fluid) {
             let p = Point::Face { axis: a, at };
             let ([lo, hi, ..], _) = p.incident();
             let (cl, ch) = (ctx.class(lo), ctx.class(hi));
@@ -71,9 +61,10 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
         let cells = &cells[..n];
         cells.iter().any(|c| ctx.class(*c) == CellClass::Fluid) && cells.iter().any(|c| ctx.class(*c) == CellClass::Empty)
     };
+    let fluid = ctx.classes.bounding_box(CellClass::Fluid);
     for a in Axis::ALL {
         let f = &mut vel.faces;
-        for (idx, at) in near_fluid(ctx, &Lattice::faces(&ctx.dims, a)) {
+        for (idx, at) in near_fluid(&Lattice::faces(&ctx.dims, a), fluid) {
             let p = Point::Face { axis: a, at };
             if boundary(&p) {
                 f.face_u[a.index()][idx] *= p.tensor(ctx)[(a.index(), a.index())];
@@ -83,7 +74,7 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
     if let Some(e) = vel.edges.as_mut() {
         for along in Axis::ALL {
             let (ca, cb) = along.others();
-            for (idx, at) in near_fluid(ctx, &Lattice::edges(&ctx.dims, along)) {
+            for (idx, at) in near_fluid(&Lattice::edges(&ctx.dims, along), fluid) {
                 let p = Point::Edge { along, at };
                 if boundary(&p) {
                     let t = p.tensor(ctx);
