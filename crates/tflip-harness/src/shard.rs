@@ -43,6 +43,9 @@ mod tests {
             }
             assert!(seen.iter().all(|&c| c == 1), "{n}: {seen:?}");
         }
+        // Shard I of N takes items I−1, I−1+N, … (rows I, I+N, … as `--shard` documents).
+        let s: Shard = "2/4".parse().unwrap();
+        assert_eq!((0..12).filter(|&k| s.keeps(k)).collect::<Vec<_>>(), [1, 5, 9]);
         for bad in ["0/3", "4/3", "1/0", "2", "a/b", "-1/2"] {
             assert!(bad.parse::<Shard>().is_err(), "{bad}");
         }
