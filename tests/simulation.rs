@@ -1,5 +1,6 @@
 //! The FLIP step end to end: classic FLIP for T = I, determinism, conservation, rest,
-//! the cheap identity path, output read back by VTK, and scene validation.
+//! the cheap identity path, and scene validation (output: tests/output.rs; inputs that
+//! used to crash: tests/bad_inputs.rs).
 use tflip::scene::{self, Simulation};
 use tflip::sim::StepMetrics;
 
@@ -169,39 +170,6 @@ fn identity_shortcuts_match_the_general_code() {
     assert!(a.x != s.particles.x, "the test must move particles");
 }
 
-#[test]
-fn vtk_output_is_read_back_by_vtk() {
-    if let Err(e) = tflip_pyref::versions() {
-        panic!("{e}");
-    }
-    let mut sim = build(&scene_text("face-edge", FULL, ANISO));
-    run(&mut sim, 5);
-    let dir = std::env::temp_dir().join(format!("tflip-vtk-{}", std::process::id()));
-    let mut w = tflip_io::frame::FrameWriter::new(&dir).unwrap();
-    let (pf, gf) = w.write(1, &sim.state, sim.scene.method).unwrap();
-    let n = sim.state.particles.len();
-    let (np, nc, arrays) = tflip_pyref::read_vtk(&pf).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!((np, nc), (n, n));
-    let has = |arrays: &[tflip_pyref::VtkArray], name: &str, at: &str, comps: usize, tuples: usize| {
-        assert!(
-            arrays.iter().any(|a| a.0 == name && a.1 == at && a.2 == comps && a.3 == tuples),
-            "array {name} ({at}, {comps} x {tuples}) missing in {arrays:?}"
-        )
-    };
-    has(&arrays, "velocity", "point", 3, n);
-    has(&arrays, "speed", "point", 1, n);
-    let cells = sim.state.classes.dims.num_cells();
-    let (_, nc, arrays) = tflip_pyref::read_vtk(&gf).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(nc, cells);
-    for name in ["cell_class", "pressure", "divergence"] {
-        has(&arrays, name, "cell", 1, cells);
-    }
-    has(&arrays, "tensor", "cell", 9, cells);
-    let pvd = std::fs::read_to_string(dir.join("particles.pvd")).unwrap();
-    assert!(pvd.contains("particles_00001.vtu") && pvd.contains("timestep=\"0.05"), "{pvd}");
-    std::fs::remove_dir_all(&dir).ok();
-}
-
 /// Each mistake gives an error naming the key and what was expected.
 #[test]
 fn bad_scene_files_give_the_intended_errors() {
@@ -209,7 +177,7 @@ fn bad_scene_files_give_the_intended_errors() {
     assert!(scene::parse(&good, "good.toml").is_ok());
     let cases: Vec<(&str, String, &str, &str)> = vec![
         ("unknown key", good.replace("walls = false", "walls = false\nwall = true"), "", "unknown field `wall`"),
-        ("dt ≤ 0", good.replace("dt = 0.01", "dt = -0.01"), "time.dt", "positive"),
+        ("dt ≤ 0", good.replace("dt = 0.01", "dt = -0.01"), "time.dt", "expected a number in [1e-9, 1e1] s, got -0.01"),
         ("unknown method", good.replace("method = \"face-edge\"", "method = \"mac\""), "projection.method", "unknown projection method 'mac'"),
         ("unknown solver", good.replace("tolerance = 1e-11", "solver = \"gmres\""), "projection.solver", "unknown solver 'gmres'"),
         ("non-SPD tensor", good.replace("eigenvalues = [1.0, 0.1, 0.1], e1", "eigenvalues = [1.0, -0.1, 0.1], e1"), "tensors[0].tensor", "must be positive"),
@@ -217,7 +185,7 @@ fn bad_scene_files_give_the_intended_errors() {
         ("region outside grid", good.replace("max = [10, 9, 11]", "max = [10, 9, 40]"), "fluid.blocks[0]", "max ≤ size"),
         ("empty region", good.replace("min = [6, 5, 1]", "min = [8, 5, 1]"), "solids[0]", "min < max"),
         ("alpha > 1", good.replace("particles_per_cell = 8", "particles_per_cell = 8\nalpha = 1.5"), "fluid.alpha", "[0, 1]"),
-        ("no frames", good.replace("frames = 10", "frames = 0"), "time.frames", "at least 1"),
+        ("no frames", good.replace("frames = 10", "frames = 0"), "time.frames", "expected 1 to 1000000, got 0"),
         ("eta choice for face-edge", good.replace("tensor_advection = true", "tensor_advection = true\neta_otherwise = \"zero\""), "effects.eta_otherwise", "only the face method"),
         ("bad tensor region", good.replace("region = \"j<=i\"", "region = \"i<j\""), "tensors[0].region", "unknown region"),
         ("layer out of range", good.replace("[[tensors]]\nkind = \"box\"", "[[tensors]]\nkind = \"layer\"\naxis = \"z\"\nindex = 99\ntensor = { isotropic = 2.0 }\n[[tensors]]\nkind = \"box\""), "tensors[0].index", "0 ≤ index < 13"),
@@ -226,7 +194,6 @@ fn bad_scene_files_give_the_intended_errors() {
         ("no fluid", good.replace("blocks = [{ min = [3, 2, 5], max = [10, 9, 11] }]", "blocks = []"), "fluid.blocks", "no fluid"),
         ("wrong type", good.replace("dt = 0.01", "dt = \"fast\""), "", "invalid type"),
     ];
-    assert!(cases.len() >= 10);
     for (what, text, key, msg) in cases {
         assert_ne!(text, good, "{what}: the mutation did not apply");
         match scene::parse(&text, "bad.toml") {

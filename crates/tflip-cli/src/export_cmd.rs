@@ -9,7 +9,6 @@
 //! * `system.json` — scene, step, method, grid, sizes.
 use clap::Args;
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use tflip_ops::OpContext;
 use tflip_projection::{assemble, divergence_field, neumann_to_solid};
@@ -27,23 +26,9 @@ pub struct ExportArgs {
     out: PathBuf,
 }
 
-/// Write `text` to `path` atomically: a temporary file in the same folder, flushed and
-/// synced, then renamed.
+/// Write `text` to `path` atomically ([`tflip_io::atomic::write_atomic`]).
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    let res = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    res.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("{}: {e}", path.display())
-    })
+    Ok(tflip_io::atomic::write_atomic(path, text)?)
 }
 
 /// Write a system as `matrix.mtx`, `rhs.mtx`, `unknown_cell.txt` and `system.json` in `dir`

@@ -11,8 +11,8 @@ pub struct MaskArgs {
     /// face-edge, faces-only, face, face-literal or isotropic.
     #[arg(long)]
     method: Method,
-    /// JSON file `{"tensors": [27 row-major 3x3 matrices]}`, ordered by offset (di, dj, dk)
-    /// with dk fastest: index (di+1)*9 + (dj+1)*3 + (dk+1).
+    /// JSON file `{"tensors": [27 3x3 matrices]}`, each 9 numbers row-major or 3 rows of 3,
+    /// ordered by offset (di, dj, dk) with dk fastest: index (di+1)*9 + (dj+1)*3 + (dk+1).
     #[arg(long, conflicts_with_all = ["eigenvalues", "e1", "e2"])]
     tensors: Option<std::path::PathBuf>,
     /// Uniform block: eigenvalues λ1,λ2,λ3.
@@ -29,17 +29,34 @@ pub struct MaskArgs {
     h: f64,
 }
 
+/// One matrix: flat row-major or nested rows.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Matrix {
+    Flat([f64; 9]),
+    Rows([[f64; 3]; 3]),
+}
+
+impl Matrix {
+    fn row_major(&self) -> [f64; 9] {
+        match self {
+            Matrix::Flat(m) => *m,
+            Matrix::Rows(r) => std::array::from_fn(|i| r[i / 3][i % 3]),
+        }
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TensorFile {
-    tensors: Vec<[f64; 9]>,
+    tensors: Vec<Matrix>,
 }
 
 fn block_tensors(a: &MaskArgs) -> Result<[Tensor; 27], String> {
     if let Some(path) = &a.tensors {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let f: TensorFile = serde_json::from_str(&text).map_err(|e| {
-            format!("{}: {e} (expected {{\"tensors\": [27 arrays of 9 numbers, row-major]}})", path.display())
+            format!("{}: {e} (expected {{\"tensors\": [27 matrices, each 9 numbers row-major or 3 rows of 3]}})", path.display())
         })?;
         if f.tensors.len() != 27 {
             return Err(format!("{}: expected 27 tensors, found {}", path.display(), f.tensors.len()));
@@ -47,7 +64,7 @@ fn block_tensors(a: &MaskArgs) -> Result<[Tensor; 27], String> {
         let mut out = [Tensor::IDENTITY; 27];
         for (i, m) in f.tensors.iter().enumerate() {
             let off = [(i / 9) as i64 - 1, ((i / 3) % 3) as i64 - 1, (i % 3) as i64 - 1];
-            out[i] = Tensor::from_row_major(*m)
+            out[i] = Tensor::from_row_major(m.row_major())
                 .map_err(|e| format!("{}: tensor {i} (offset {off:?}): {e}", path.display()))?;
         }
         return Ok(out);
@@ -79,6 +96,12 @@ pub fn run(a: MaskArgs) -> Result<(), String> {
     }
     let tensors = block_tensors(&a)?;
     let w = block_mask(a.method, a.h, &tensors);
+    if let Some(i) = w.iter().position(|x| !x.is_finite()) {
+        return Err(format!(
+            "weight {i} is {}: --h {:e} with these tensors gives weights beyond floating point (they scale as 1/h²); use a larger h",
+            w[i], a.h
+        ));
+    }
     println!("{}", serde_json::json!({ "weights": w.to_vec() }));
     Ok(())
 }

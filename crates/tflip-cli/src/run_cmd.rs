@@ -1,69 +1,289 @@
-//! `tflip run SCENE.toml`: run a scene, write ParaView output and metrics, say where the
-//! time went.
+//! `tflip run SCENE.toml`: run a scene, write ParaView output, metrics and checkpoints, say
+//! where the time went; `--resume DIR` continues a killed run bit for bit.
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tflip_io::{csv::MetricsCsv, frame::FrameWriter};
+use tflip_io::checkpoint::{self, OutputState};
+use tflip_io::frame::{is_run_file, FrameWriter, OutputOptions};
+use tflip_io::vtk::{Compression, Encoding, Precision};
+use tflip_io::csv::MetricsCsv;
 use tflip_scene::Simulation;
 
 #[derive(Args)]
 pub struct RunArgs {
     /// The scene file (see scenes/).
     scene: PathBuf,
-    /// Override the number of frames.
+    /// Override the number of frames (with --resume: the total the run should reach).
     #[arg(long)]
     frames: Option<usize>,
     /// Output directory (default out/<scene name>).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
     /// Write metrics only, no VTK files.
     #[arg(long)]
     no_vtk: bool,
+    /// Write every N-th frame's VTK files (default 1: all).
+    #[arg(long)]
+    every: Option<usize>,
+    /// Grid files: `none`, or a grid every N-th written frame (default 1).
+    #[arg(long)]
+    grid: Option<String>,
+    /// Width of the written arrays: f32 (default) or f64 (exact).
+    #[arg(long)]
+    precision: Option<Precision>,
+    /// VTK array compression: zlib (default; VTK, ParaView and meshio read it), lz4, none.
+    #[arg(long)]
+    compression: Option<Compression>,
+    /// Write `checkpoint.bin` every K frames and at the end (0: never; default 10).
+    #[arg(long)]
+    checkpoint_every: Option<usize>,
+    /// Continue the run in DIR from its checkpoint (same scene file; output options are the
+    /// first run's).
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Remove an earlier run's files from the output directory first.
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
+}
+
+/// The output options of a run, as stored in its checkpoint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RunOptions {
+    vtk: bool,
+    every: usize,
+    output: OutputOptions,
+    checkpoint_every: usize,
+}
+
+impl RunOptions {
+    fn from_args(a: &RunArgs) -> Result<Self, String> {
+        let every = a.every.unwrap_or(1);
+        if every == 0 {
+            return Err("--every must be at least 1".into());
+        }
+        let grid_every = match a.grid.as_deref().unwrap_or("1") {
+            "none" => 0,
+            s => match s.parse::<usize>() {
+                Ok(n) if n > 0 => n,
+                _ => return Err(format!("--grid: expected `none` or a positive number of written frames, got '{s}'")),
+            },
+        };
+        let encoding = Encoding {
+            precision: a.precision.unwrap_or(Precision::F32),
+            compression: a.compression.unwrap_or(Compression::Zlib),
+        };
+        Ok(RunOptions {
+            vtk: !a.no_vtk,
+            every,
+            output: OutputOptions { encoding, grid_every },
+            checkpoint_every: a.checkpoint_every.unwrap_or(10),
+        })
+    }
+    /// The options and the run's frame target as one line (stored in the checkpoint).
+    fn to_line(self, frames: usize) -> String {
+        let e = self.output.encoding;
+        format!(
+            "vtk={} every={} grid={} precision={} compression={} checkpoint_every={} frames={frames}",
+            self.vtk,
+            self.every,
+            self.output.grid_every,
+            if e.precision == Precision::F32 { "f32" } else { "f64" },
+            match e.compression {
+                Compression::None => "none",
+                Compression::Zlib => "zlib",
+                Compression::Lz4 => "lz4",
+            },
+            self.checkpoint_every
+        )
+    }
+    fn from_line(s: &str) -> Result<(Self, usize), String> {
+        let get = |k: &str| {
+            s.split(' ').find_map(|kv| kv.strip_prefix(k).and_then(|r| r.strip_prefix('='))).ok_or(format!("option {k} missing in '{s}'"))
+        };
+        let num = |k: &str| get(k)?.parse::<usize>().map_err(|e| format!("{k}: {e}"));
+        let opts = RunOptions {
+            vtk: get("vtk")? == "true",
+            every: num("every")?.max(1),
+            output: OutputOptions {
+                encoding: Encoding { precision: get("precision")?.parse()?, compression: get("compression")?.parse()? },
+                grid_every: num("grid")?,
+            },
+            checkpoint_every: num("checkpoint_every")?,
+        };
+        Ok((opts, num("frames")?))
+    }
+}
+
+/// The run files of an earlier run in `dir`.
+fn run_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    if !dir.exists() {
+        return Ok(Vec::new());
+    }
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))? {
+        let e = e.map_err(|e| format!("{}: {e}", dir.display()))?;
+        if is_run_file(&e.file_name().to_string_lossy()) {
+            v.push(e.path());
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// Frame number of a frame file (`particles_00012.vtu` → 12).
+fn frame_number(p: &Path) -> Option<usize> {
+    let name = p.file_name()?.to_str()?;
+    let rest = name.strip_prefix("particles_").or_else(|| name.strip_prefix("grid_"))?;
+    rest.split('.').next()?.parse().ok()
+}
+
+fn remove(p: &Path) -> Result<(), String> {
+    std::fs::remove_file(p).map_err(|e| format!("{}: cannot remove: {e}", p.display()))
+}
+
+fn megabytes(b: u64) -> String {
+    format!("{:.2} MB", b as f64 / 1e6)
 }
 
 pub fn run(a: RunArgs) -> Result<(), String> {
+    let scene_text = std::fs::read(&a.scene).map_err(|e| format!("{}: {e}", a.scene.display()))?;
     let scene = tflip_scene::load(&a.scene).map_err(|e| e.to_string())?;
     if a.frames == Some(0) {
         return Err("--frames must be at least 1".into());
     }
-    let frames = a.frames.unwrap_or(scene.frames);
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut frames = a.frames.unwrap_or(scene.frames);
+    scene.check_run(frames).map_err(|e| e.to_string())?;
+    let scene_hash = checkpoint::fnv1a(&scene_text);
     let spf = scene.steps_per_frame();
     let t_build = Instant::now();
     let Simulation { scene, mut state, mut pipeline } = tflip_scene::build(scene);
     let build_s = t_build.elapsed().as_secs_f64();
+    let stages = pipeline.stage_names();
+
+    // Where the output goes, and where it stands.
+    let (out, opts, start, mut csv, mut writer) = if let Some(dir) = &a.resume {
+        let given = [a.no_vtk, a.every.is_some(), a.grid.is_some(), a.precision.is_some(), a.compression.is_some(), a.checkpoint_every.is_some()];
+        if given.iter().any(|&g| g) {
+            return Err("--resume continues with the first run's output options; drop --no-vtk/--every/--grid/--precision/--compression/--checkpoint-every".into());
+        }
+        let cp = dir.join("checkpoint.bin");
+        if !cp.exists() {
+            return Err(format!("{}: no checkpoint to resume from (the run wrote none yet, or ran with --checkpoint-every 0)", cp.display()));
+        }
+        let st = checkpoint::restore(&cp, &mut state, scene.method)?;
+        if st.scene_hash != scene_hash {
+            return Err(format!("{}: the checkpoint is of another scene file than {} (its text changed?)", cp.display(), a.scene.display()));
+        }
+        let (opts, first_frames) = RunOptions::from_line(&st.options).map_err(|e| format!("{}: {e}", cp.display()))?;
+        frames = a.frames.unwrap_or(first_frames);
+        scene.check_run(frames).map_err(|e| e.to_string())?;
+        let start = st.frame as usize;
+        if frames <= start {
+            return Err(format!("{}: the run already has {start} frames; give --frames above that to continue", dir.display()));
+        }
+        // Frames after the checkpoint are from the killed run: they are written again.
+        for f in run_files(dir)? {
+            if frame_number(&f).is_some_and(|n| n > start) || f.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp-")) {
+                remove(&f)?;
+            }
+        }
+        let csv = MetricsCsv::resume(&dir.join("metrics.csv"), st.csv_bytes)?;
+        let writer = if opts.vtk {
+            let w = FrameWriter::resume(dir, opts.output, st.particles, st.grid);
+            w.particles.write(&dir.join("particles.pvd"))?;
+            if opts.output.grid_every > 0 {
+                w.grid.write(&dir.join("grid.pvd"))?;
+            }
+            Some(w)
+        } else {
+            None
+        };
+        eprintln!("tflip run: resuming {} at frame {start} (step {}) from {}", scene.name, state.step, cp.display());
+        (dir.clone(), opts, start, csv, writer)
+    } else {
+        let opts = RunOptions::from_args(&a)?;
+        let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+        let old = run_files(&out)?;
+        if !old.is_empty() {
+            if !a.overwrite {
+                return Err(format!(
+                    "{}: holds another run's files ({} of them, e.g. {}); give --overwrite to remove them, --resume {} to continue it, or another --out",
+                    out.display(),
+                    old.len(),
+                    old[0].file_name().unwrap_or_default().to_string_lossy(),
+                    out.display()
+                ));
+            }
+            for f in &old {
+                remove(f)?;
+            }
+        }
+        std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+        let csv = MetricsCsv::create(&out.join("metrics.csv"), &stages)?;
+        let mut writer = if opts.vtk { Some(FrameWriter::new(&out, opts.output)?) } else { None };
+        if let Some(w) = writer.as_mut() {
+            w.write_tensors(&state)?;
+        }
+        (out, opts, 0, csv, writer)
+    };
+
     eprintln!(
-        "tflip run: {} — grid {:?}, {} particles, method {}, dt {} s, {} steps/frame, {} frames → {}",
+        "tflip run: {} — grid {:?}, {} particles, method {}, dt {} s, {} steps/frame, frames {}..={} → {}",
         scene.name,
         scene.size,
         state.particles.len(),
         scene.method,
         scene.dt,
         spf,
+        start + 1,
         frames,
         out.display()
     );
-    eprintln!("stages: {}", pipeline.stage_names().join(" → "));
-    let mut csv = MetricsCsv::create(&out.join("metrics.csv"), &pipeline.stage_names())?;
-    let mut writer = if a.no_vtk { None } else { Some(FrameWriter::new(&out)?) };
-    let bar = ProgressBar::new(frames as u64);
+    eprintln!("stages: {}", stages.join(" → "));
+    if opts.vtk {
+        let e = opts.output.encoding;
+        let w = if e.precision == Precision::F32 { 4 } else { 8 };
+        let raw = state.particles.len() as u64 * (6 * w + 17) + if opts.output.grid_every > 0 { state.classes.classes.len() as u64 * (1 + 2 * w) } else { 0 };
+        eprintln!(
+            "output: {:?}, {:?}, every {} frame(s), grid {}; about {} per written frame before compression",
+            e.precision,
+            e.compression,
+            opts.every,
+            if opts.output.grid_every == 0 { "never".to_string() } else { format!("every {} written frame(s)", opts.output.grid_every) },
+            megabytes(raw)
+        );
+    }
+    let bar = ProgressBar::new((frames - start) as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames [{elapsed_precise} < {eta_precise}] {msg}")
             .map_err(|e| e.to_string())?,
     );
     let t0 = Instant::now();
     let mut particle_steps = 0u64;
-    for frame in 1..=frames {
+    let mut frames_written = 0u64;
+    let mut checkpoint_bytes = 0u64;
+    for frame in start + 1..=frames {
         for _ in 0..spf {
-            let m = pipeline.step(&mut state).map_err(|e| e.to_string())?;
+            let m = pipeline.step(&mut state).map_err(|e| format!("{}: {e}", scene.file))?;
             particle_steps += m.particles as u64;
-            csv.row(&m)?;
+            csv.row(&m);
             bar.set_message(format!("max|div| {:.2e}, {} its", m.div_max, m.solver_iterations));
         }
         if let Some(w) = writer.as_mut() {
-            w.write(frame, &state, scene.method)?;
+            if frame % opts.every == 0 {
+                w.write(frame, &state, scene.method)?;
+                frames_written += 1;
+            }
+        }
+        csv.flush()?;
+        if opts.checkpoint_every > 0 && (frame % opts.checkpoint_every == 0 || frame == frames) {
+            let (particles, grid) = match writer.as_ref() {
+                Some(w) => (w.particles.clone(), w.grid.clone()),
+                None => Default::default(),
+            };
+            let st = OutputState { frame: frame as u64, scene_hash, options: opts.to_line(frames), csv_bytes: csv.committed(), particles, grid };
+            checkpoint_bytes = checkpoint::save(&out.join("checkpoint.bin"), &state, &st)?;
         }
         bar.inc(1);
         if !bar.is_hidden() {
@@ -74,18 +294,26 @@ pub fn run(a: RunArgs) -> Result<(), String> {
         }
     }
     bar.finish_and_clear();
-    csv.flush()?;
     let total = t0.elapsed().as_secs_f64();
-    let steps = (frames * spf) as f64;
-    eprintln!("\nwhere the time went ({} steps, {total:.2} s, {:.3} s/frame; setup {build_s:.2} s):", steps, total / frames as f64);
+    let ran = frames - start;
+    let steps = (ran * spf) as f64;
+    eprintln!("\nwhere the time went ({} steps, {total:.2} s, {:.3} s/frame; setup {build_s:.2} s):", steps, total / ran as f64);
     eprintln!("{:<16} {:>8} {:>10} {:>10} {:>7}", "stage", "calls", "total s", "s/step", "share");
     let staged: f64 = pipeline.timings().iter().map(|t| t.seconds).sum();
     for t in pipeline.timings() {
         eprintln!("{:<16} {:>8} {:>10.3} {:>10.4} {:>6.1}%", t.name, t.calls, t.seconds, t.seconds / steps, 100.0 * t.seconds / staged);
     }
-    eprintln!("{:<16} {:>8} {:>10.3} (VTK output and bookkeeping)", "other", "", total - staged);
+    eprintln!("{:<16} {:>8} {:>10.3} (output, checkpoints and bookkeeping)", "other", "", total - staged);
     for t in pipeline.timings().iter().filter(|t| t.name == "p2g" || t.name == "g2p") {
         eprintln!("{}: {:.3e} particles/s", t.name, particle_steps as f64 / t.seconds.max(1e-12));
+    }
+    if let Some(w) = writer.as_ref() {
+        eprintln!(
+            "output: {} VTK in {frames_written} frame(s) ({} per frame){}",
+            megabytes(w.bytes),
+            megabytes(w.bytes / frames_written.max(1)),
+            if checkpoint_bytes > 0 { format!("; checkpoint {}", megabytes(checkpoint_bytes)) } else { String::new() }
+        );
     }
     eprintln!("final: {} particles, {} fluid cells, t = {:.3} s", state.particles.len(), state.fluid_cells(), state.time);
     Ok(())

@@ -33,3 +33,28 @@ fn run_reports_bad_input() {
     let (ok, err) = tflip(&["run", scene, "--frames", "0"]);
     assert!(!ok && err.contains("--frames must be at least 1"), "{err}");
 }
+
+/// Inputs that once hung or escaped the output folder end at once with the file and key.
+#[test]
+fn run_refuses_runaway_and_escaping_scenes_before_running() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/scenes/pool_small.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("tflip-run-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("dt", base.replace("dt = 0.03", "dt = 1e-300"), "`time.dt`"),
+        ("name", base.replace("name = \"pool_small\"", "name = \"../../escaped\""), "`name`"),
+        ("frames", base.clone(), "`time.frames`"),
+    ];
+    for (what, text, key) in cases {
+        assert!(what == "frames" || text != base, "{what}: mutation did not apply");
+        let f = dir.join(format!("{what}.toml"));
+        std::fs::write(&f, &text).unwrap();
+        let t0 = std::time::Instant::now();
+        let extra: &[&str] = if what == "frames" { &["--frames", "1000000000"] } else { &[] };
+        let (ok, err) = tflip(&[&["run", f.to_str().unwrap()][..], extra].concat());
+        assert!(!ok && err.contains(f.to_str().unwrap()) && err.contains(key), "{what}: {err}");
+        assert!(t0.elapsed().as_secs() < 10, "{what}: took {:?}", t0.elapsed());
+    }
+    assert!(!std::path::Path::new("../escaped").exists() && !std::path::Path::new("../../escaped").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -30,7 +30,7 @@ impl History {
     /// Write `divergence_history.csv`, `divergence_max.png` and `divergence_sum.png` into `dir`.
     pub fn write(&self, dir: &Path) -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        std::fs::write(dir.join("divergence_history.csv"), self.csv()).map_err(|e| e.to_string())?;
+        tflip_io::atomic::write_atomic(&dir.join("divergence_history.csv"), self.csv())?;
         let series = |r: &RunSummary, name: &str, pick: fn(&tflip_sim::StepMetrics) -> f64| Series {
             name: name.to_string(),
             points: r.per_frame().enumerate().map(|(i, m)| ((i + 1) as f64, pick(m))).collect(),

@@ -11,7 +11,7 @@ pub struct Series {
 
 /// Lines with a logarithmic y axis. Non-positive y values are clamped to `floor`.
 pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series], floor: f64) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let err = |e: &dyn std::fmt::Display| e.to_string(); // produce_atomic names the path
     let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let ys: Vec<f64> = series.iter().flat_map(|s| s.points.iter().map(|p| p.1.max(floor))).collect();
@@ -19,7 +19,8 @@ pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &
     if !x0.is_finite() || !y0.is_finite() {
         return Err(format!("{}: nothing to plot", path.display()));
     }
-    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    let draw = |target: &Path| -> Result<(), String> {
+    let root = BitMapBackend::new(target, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -39,18 +40,22 @@ pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
+    };
+    // Drawn to a temporary name and renamed: a plot is complete or absent.
+    tflip_io::atomic::produce_atomic(path, draw)
 }
 
 /// Points with logarithmic x and y axes (time against error).
 pub fn log_scatter(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let err = |e: &dyn std::fmt::Display| e.to_string(); // produce_atomic names the path
     let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
     if all.is_empty() {
         return Err(format!("{}: nothing to plot", path.display()));
     }
     let (x0, x1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let (y0, y1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
-    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    let draw = |target: &Path| -> Result<(), String> {
+    let root = BitMapBackend::new(target, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -77,4 +82,7 @@ pub fn log_scatter(path: &Path, title: &str, xlabel: &str, ylabel: &str, series:
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
+    };
+    // Drawn to a temporary name and renamed: a plot is complete or absent.
+    tflip_io::atomic::produce_atomic(path, draw)
 }

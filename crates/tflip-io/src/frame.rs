@@ -1,43 +1,102 @@
-//! One output frame: particles and grid as VTK files plus the two `.pvd` indices.
+//! One output frame: particles (and, every `grid_every` frames, the grid) as VTK files, then
+//! the `.pvd` indices, rewritten only after the frame's files are complete.
 use crate::pvd::Pvd;
-use crate::vtk;
+use crate::vtk::{self, Encoding};
 use std::path::{Path, PathBuf};
 use tflip_grid::CellClass;
 use tflip_ops::{Method, OpContext};
 use tflip_sim::SimState;
 
-/// Writes `particles_NNNNN.vtu` and `grid_NNNNN.vti` per frame and keeps `particles.pvd` and
-/// `grid.pvd` current.
+/// What a run writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OutputOptions {
+    pub encoding: Encoding,
+    /// Write the grid every this many written frames (0: never).
+    pub grid_every: usize,
+}
+
+impl Default for OutputOptions {
+    fn default() -> Self {
+        OutputOptions { encoding: Encoding::default(), grid_every: 1 }
+    }
+}
+
+/// Writes `particles_NNNNN.vtu` and (by `grid_every`) `grid_NNNNN.vti` per frame, keeps
+/// `particles.pvd` and `grid.pvd` current, and `tensor.vti` once.
 pub struct FrameWriter {
     dir: PathBuf,
-    particles: Pvd,
-    grid: Pvd,
+    opts: OutputOptions,
+    pub particles: Pvd,
+    pub grid: Pvd,
+    written_frames: usize,
+    /// Bytes written so far.
+    pub bytes: u64,
+}
+
+/// File names a run writes into its folder (frames, indices, tensor field, metrics,
+/// checkpoint): what `--overwrite` removes and what marks a folder as holding a run.
+pub fn is_run_file(name: &str) -> bool {
+    let frame = |p: &str, ext: &str| {
+        name.strip_prefix(p).and_then(|r| r.strip_suffix(ext)).is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+    };
+    frame("particles_", ".vtu")
+        || frame("grid_", ".vti")
+        || matches!(name, "particles.pvd" | "grid.pvd" | "tensor.vti" | "metrics.csv" | "checkpoint.bin")
+        || (name.starts_with('.') && name.contains(".tmp-"))
 }
 
 impl FrameWriter {
-    pub fn new(dir: &Path) -> Result<Self, String> {
+    pub fn new(dir: &Path, opts: OutputOptions) -> Result<Self, String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        Ok(FrameWriter { dir: dir.to_path_buf(), particles: Pvd::default(), grid: Pvd::default() })
+        Ok(FrameWriter { dir: dir.to_path_buf(), opts, particles: Pvd::default(), grid: Pvd::default(), written_frames: 0, bytes: 0 })
     }
 
-    /// Write frame `frame` of `state`; returns the two file paths.
-    pub fn write(&mut self, frame: usize, state: &SimState, method: Method) -> Result<(PathBuf, PathBuf), String> {
+    /// A writer continuing a run whose indices held `particles` and `grid`.
+    pub fn resume(dir: &Path, opts: OutputOptions, particles: Pvd, grid: Pvd) -> Self {
+        let written_frames = particles.entries.len();
+        FrameWriter { dir: dir.to_path_buf(), opts, particles, grid, written_frames, bytes: 0 }
+    }
+
+    /// Write the static tensor field (`tensor.vti`); returns the bytes written.
+    pub fn write_tensors(&mut self, state: &SimState) -> Result<u64, String> {
+        let b = vtk::write_tensors(&self.dir.join("tensor.vti"), &state.tensors, self.opts.encoding)?;
+        self.bytes += b;
+        Ok(b)
+    }
+
+    /// Write frame `frame` of `state`; returns the bytes written.
+    pub fn write(&mut self, frame: usize, state: &SimState, method: Method) -> Result<u64, String> {
+        let mut bytes = 0;
         let pf = format!("particles_{frame:05}.vtu");
+        bytes += vtk::write_particles(&self.dir.join(&pf), &state.particles, self.opts.encoding)?;
+        let with_grid = self.opts.grid_every > 0 && self.written_frames % self.opts.grid_every == 0;
         let gf = format!("grid_{frame:05}.vti");
-        vtk::write_particles(&self.dir.join(&pf), &state.particles)?;
-        let ctx = OpContext::new(&state.classes, &state.tensors);
-        let n = state.classes.dims.num_cells();
-        let mut div = vec![0.0; n];
-        let fluid = (0..n).filter(|&i| state.classes.classes[i] == CellClass::Fluid);
-        for (i, v) in fluid.zip(tflip_projection::divergence_field(method, &ctx, &state.vel)) {
-            div[i] = v;
+        if with_grid {
+            let ctx = OpContext::new(&state.classes, &state.tensors);
+            let n = state.classes.dims.num_cells();
+            let mut div = vec![0.0; n];
+            let fluid = (0..n).filter(|&i| state.classes.classes[i] == CellClass::Fluid);
+            for (i, v) in fluid.zip(tflip_projection::divergence_field(method, &ctx, &state.vel)) {
+                div[i] = v;
+            }
+            let zeros;
+            let p = match state.projection.as_ref() {
+                Some(r) => r.cell_p.as_slice(),
+                None => {
+                    zeros = vec![0.0; n];
+                    &zeros
+                }
+            };
+            bytes += vtk::write_grid(&self.dir.join(&gf), &state.classes, p, &div, self.opts.encoding)?;
         }
-        let p = state.projection.as_ref().map(|r| r.cell_p.clone()).unwrap_or_else(|| vec![0.0; n]);
-        vtk::write_grid(&self.dir.join(&gf), &state.classes, &p, &div, &state.tensors)?;
-        self.particles.push(state.time, pf.clone());
-        self.grid.push(state.time, gf.clone());
+        self.particles.push(state.time, pf);
         self.particles.write(&self.dir.join("particles.pvd"))?;
-        self.grid.write(&self.dir.join("grid.pvd"))?;
-        Ok((self.dir.join(pf), self.dir.join(gf)))
+        if with_grid {
+            self.grid.push(state.time, gf);
+            self.grid.write(&self.dir.join("grid.pvd"))?;
+        }
+        self.written_frames += 1;
+        self.bytes += bytes;
+        Ok(bytes)
     }
 }

@@ -1,5 +1,8 @@
 //! Output formats, one module each: VTK XML files ParaView and meshio read, the `.pvd`
-//! time-series index, and CSV metrics.
+//! time-series index, CSV metrics, run checkpoints — all written so that a file is complete
+//! or absent ([`atomic`]).
+pub mod atomic;
+pub mod checkpoint;
 pub mod csv;
 pub mod frame;
 pub mod pvd;

@@ -41,6 +41,24 @@ pub struct ProjectionReport {
     pub timings: Timings,
 }
 
+impl ProjectionReport {
+    /// The report of a projection restored from a checkpoint: only the pressure (the next
+    /// solve's warm start) is kept; the statistics of that past solve are zero.
+    pub fn restored(method: Method, cell_p: Vec<f64>) -> Self {
+        let zero = DivergenceStats { max_abs: 0.0, sum_abs: 0.0 };
+        ProjectionReport {
+            method,
+            cell_p,
+            div_before: zero,
+            div_after: zero,
+            solve: SolveInfo { iterations: 0, rel_residual: 0.0 },
+            num_unknowns: 0,
+            nnz: 0,
+            timings: Timings::default(),
+        }
+    }
+}
+
 /// Why a projection failed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ProjectionError {

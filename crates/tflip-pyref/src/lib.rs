@@ -249,3 +249,26 @@ pub fn read_vtk(path: &std::path::Path) -> Result<(usize, usize, Vec<VtkArray>),
         run().map_err(|e| py_err(py, e))
     })
 }
+
+/// The values of array `name` ("points" for the coordinates) of a VTK XML file as the `vtk`
+/// Python package reads them, flat.
+pub fn read_vtk_values(path: &std::path::Path, name: &str) -> Result<Vec<f64>, PyRefError> {
+    Python::attach(|py| {
+        let run = || -> PyResult<Vec<f64>> {
+            module(py)?;
+            py.import("vtk_readback")?.getattr("values")?.call1((path.to_string_lossy().to_string(), name))?.extract()
+        };
+        run().map_err(|e| py_err(py, e))
+    })
+}
+
+/// A VTK file as meshio reads it: number of points, point-data names, coordinates flat.
+pub fn read_meshio(path: &std::path::Path) -> Result<(usize, Vec<String>, Vec<f64>), PyRefError> {
+    Python::attach(|py| {
+        let run = || -> PyResult<(usize, Vec<String>, Vec<f64>)> {
+            module(py)?;
+            py.import("vtk_readback")?.getattr("meshio_read")?.call1((path.to_string_lossy().to_string(),))?.extract()
+        };
+        run().map_err(|e| py_err(py, e))
+    })
+}

@@ -248,10 +248,135 @@ impl Scene {
     pub fn steps_per_frame(&self) -> usize {
         ((1.0 / (self.fps * self.dt)).round() as usize).max(1)
     }
+    /// What a run of `frames` frames needs (overflow-safe; nothing is allocated).
+    pub fn resources(&self, frames: usize) -> Resources {
+        let cells = self.size.iter().map(|&v| v as u128).product::<u128>();
+        let ppc = self.particles_per_cell as u128;
+        let blocks: u128 = self.blocks.iter().map(|b| (0..3).map(|d| (b.max[d] - b.min[d]).max(0) as u128).product::<u128>() * ppc).sum();
+        let steps = frames as u128 * self.steps_per_frame() as u128;
+        let t_run = steps as f64 * self.dt;
+        let emitted: f64 = self.emitters.iter().map(|e| ((e.end.min(t_run) - e.start).max(0.0) * e.rate).ceil() + 1.0).sum();
+        let emitted = if emitted.is_finite() && emitted < 1e30 { emitted as u128 } else { u128::MAX / 4 };
+        let particles = blocks.saturating_add(emitted);
+        let bytes = cells
+            .saturating_mul(limits::BYTES_PER_CELL as u128)
+            .saturating_add(particles.saturating_mul(limits::BYTES_PER_PARTICLE as u128));
+        let c = |v: u128| v.min(u64::MAX as u128) as u64;
+        Resources { cells: c(cells), particles: c(particles), steps: c(steps), bytes: c(bytes) }
+    }
+
+    /// Refuse a run of `frames` frames that needs more steps than [`limits::TOTAL_STEPS`] or
+    /// more memory than [`memory_limit`] (the estimate and the limit are in the error).
+    pub fn check_run(&self, frames: usize) -> Result<Resources, SceneError> {
+        let v = V { file: &self.file };
+        if frames == 0 || frames > limits::FRAMES {
+            return Err(v.err("time.frames", format!("expected 1 to {} frames, got {frames}", limits::FRAMES)));
+        }
+        let r = self.resources(frames);
+        if r.steps > limits::TOTAL_STEPS {
+            return Err(v.err(
+                "time.frames",
+                format!("{frames} frames of {} steps are {} steps; expected at most {}", self.steps_per_frame(), r.steps, limits::TOTAL_STEPS),
+            ));
+        }
+        let limit = memory_limit();
+        if r.bytes > limit {
+            let cell_bytes = r.cells as u128 * limits::BYTES_PER_CELL as u128;
+            let key = if cell_bytes * 2 >= r.bytes as u128 {
+                "grid.size"
+            } else if self.emitters.is_empty() {
+                "fluid.particles_per_cell"
+            } else {
+                "emitters"
+            };
+            return Err(v.err(
+                key,
+                format!(
+                    "the run needs about {:.3e} bytes ({} cells × {} B + up to {} particles × {} B), this machine has {:.3e} available",
+                    r.bytes as f64,
+                    r.cells,
+                    limits::BYTES_PER_CELL,
+                    r.particles,
+                    limits::BYTES_PER_PARTICLE,
+                    limit as f64
+                ),
+            ));
+        }
+        Ok(r)
+    }
+
     /// Cells in the initial fluid blocks (without solids), times particles per cell.
     pub fn initial_particles(&self) -> usize {
         crate::build::initial_fluid_cells(self).len() * self.particles_per_cell
     }
+}
+
+/// The ranges a scene must fall in. Every bound is stated in the error that enforces it;
+/// they keep runs finite, their numbers representable and their memory known before anything
+/// is allocated (README "Scene files").
+pub mod limits {
+    /// Cell side, m.
+    pub const H: (f64, f64) = (1e-6, 1e3);
+    /// Time step, s.
+    pub const DT: (f64, f64) = (1e-9, 10.0);
+    /// Output frames per second.
+    pub const FPS: (f64, f64) = (1e-3, 1e4);
+    /// kg/m³.
+    pub const DENSITY: (f64, f64) = (1e-6, 1e9);
+    /// Largest magnitude of an acceleration component, m/s²: gravity, the radial force, and
+    /// the accelerations that the top push and emitter forces (N) come to, F / (ρ h³).
+    pub const ACCELERATION: f64 = 1e5;
+    /// Largest emitter velocity component, m/s.
+    pub const SPEED: f64 = 1e4;
+    /// Tensor eigenvalues and gains.
+    pub const EIGENVALUE: (f64, f64) = (1e-12, 1e12);
+    /// Positions given in cells (radial and circular centres), largest magnitude.
+    pub const COORDINATE: f64 = 1e6;
+    pub const CELLS_PER_AXIS: usize = 1 << 16;
+    pub const PARTICLES_PER_CELL: usize = 1000;
+    /// Particles per second of one emitter.
+    pub const EMITTER_RATE: f64 = 1e9;
+    pub const TUBES: usize = 10_000;
+    pub const FRAMES: usize = 1_000_000;
+    pub const STEPS_PER_FRAME: usize = 100_000;
+    pub const TOTAL_STEPS: u64 = 100_000_000;
+    pub const MAX_ITERATIONS: usize = 1_000_000;
+    /// The memory model of a run: bytes per grid cell (cell classes, tensor, deflection,
+    /// velocities and their FLIP copy, transfer accumulators, and the pressure system with its
+    /// preconditioner and Krylov vectors as if every cell were fluid) and per particle
+    /// (position, velocity, sort buffers and keys).
+    pub const BYTES_PER_CELL: u64 = 1536;
+    pub const BYTES_PER_PARTICLE: u64 = 128;
+    /// Name of the scene: one path component (it names the output folder).
+    pub const NAME_CHARS: usize = 100;
+}
+
+/// Memory this machine can give a run, bytes: `TFLIP_MEMORY_LIMIT` if set, else
+/// `MemAvailable` of /proc/meminfo, else 8 GiB.
+pub fn memory_limit() -> u64 {
+    if let Some(v) = std::env::var("TFLIP_MEMORY_LIMIT").ok().and_then(|v| v.trim().parse().ok()) {
+        return v;
+    }
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| {
+            m.lines()
+                .find_map(|l| l.strip_prefix("MemAvailable:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(8 << 30)
+}
+
+/// What a run of a scene needs, estimated before anything is allocated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resources {
+    pub cells: u64,
+    /// Upper bound: initial blocks (ignoring solids) plus everything the emitters can insert
+    /// during the run.
+    pub particles: u64,
+    pub steps: u64,
+    pub bytes: u64,
 }
 
 struct V<'a> {
@@ -276,6 +401,28 @@ impl V<'_> {
             Err(self.err(key, format!("expected finite numbers, got {v:?}")))
         }
     }
+    fn range(&self, key: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Result<f64, SceneError> {
+        if v >= lo && v <= hi {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("expected a number in [{lo:e}, {hi:e}]{unit}, got {v}")))
+        }
+    }
+    /// Every component finite with magnitude at most `max`.
+    fn bounded<const N: usize>(&self, key: &str, v: [f64; N], max: f64, unit: &str) -> Result<[f64; N], SceneError> {
+        if v.iter().all(|x| x.abs() <= max) {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("expected finite components of magnitude at most {max:e}{unit}, got {v:?}")))
+        }
+    }
+    fn count(&self, key: &str, v: usize, lo: usize, hi: usize) -> Result<usize, SceneError> {
+        if (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("expected {lo} to {hi}, got {v}")))
+        }
+    }
     fn cell_box(&self, key: &str, b: &CellBox, n: [usize; 3]) -> Result<(), SceneError> {
         for d in 0..3 {
             if b.min[d] < 0 || b.max[d] > n[d] as i64 || b.min[d] >= b.max[d] {
@@ -290,7 +437,20 @@ impl V<'_> {
         }
         Ok(())
     }
+    fn eigenvalues(&self, key: &str, l: &[f64]) -> Result<(), SceneError> {
+        let (lo, hi) = limits::EIGENVALUE;
+        match l.iter().position(|&x| !(x >= lo && x <= hi)) {
+            None => Ok(()),
+            Some(i) => Err(self.err(key, format!("eigenvalue {i} is {}: eigenvalues (gains) must be positive, in [{lo:e}, {hi:e}]", l[i]))),
+        }
+    }
     fn tensor(&self, key: &str, t: &TensorSpec) -> Result<Tensor, SceneError> {
+        if let Some(g) = t.isotropic {
+            self.eigenvalues(key, &[g])?;
+        }
+        if let Some(l) = t.eigenvalues {
+            self.eigenvalues(key, &l)?;
+        }
         let e = |e: TensorError| self.err(key, e.to_string());
         match (t.isotropic, t.eigenvalues) {
             (Some(g), None) if t.e1.is_none() && t.e2.is_none() => Tensor::isotropic(g).map_err(e),
@@ -315,23 +475,42 @@ impl SceneFile {
     /// Check every value and build the typed [`Scene`].
     pub fn validate(self, file: &str) -> Result<Scene, SceneError> {
         let v = V { file };
+        let name = &self.name;
+        let one_component = !name.is_empty()
+            && name.chars().count() <= limits::NAME_CHARS
+            && !name.starts_with('.')
+            && name.chars().all(|c| c.is_alphanumeric() || matches!(c, '-' | '_' | '.' | '+'));
+        if !one_component {
+            return Err(v.err(
+                "name",
+                format!(
+                    "expected 1 to {} letters, digits, '-', '_', '+' or '.', not starting with '.' (it names the output folder), got {name:?}",
+                    limits::NAME_CHARS
+                ),
+            ));
+        }
         let n = self.grid.size;
-        if n.iter().any(|&s| s < 3) {
-            return Err(v.err("grid.size", format!("expected at least 3 cells per axis, got {n:?}")));
+        if n.iter().any(|&s| !(3..=limits::CELLS_PER_AXIS).contains(&s)) {
+            return Err(v.err("grid.size", format!("expected 3 to {} cells per axis, got {n:?}", limits::CELLS_PER_AXIS)));
         }
-        let h = v.positive("grid.h", self.grid.h)?;
-        let dt = v.positive("time.dt", self.time.dt)?;
-        let fps = v.positive("time.fps", self.time.fps)?;
-        if self.time.frames == 0 {
-            return Err(v.err("time.frames", "expected at least 1 frame"));
+        let h = v.range("grid.h", self.grid.h, limits::H, " m")?;
+        let dt = v.range("time.dt", self.time.dt, limits::DT, " s")?;
+        let fps = v.range("time.fps", self.time.fps, limits::FPS, " frames/s")?;
+        v.count("time.frames", self.time.frames, 1, limits::FRAMES)?;
+        let spf = 1.0 / (fps * dt);
+        if spf.round() > limits::STEPS_PER_FRAME as f64 {
+            return Err(v.err(
+                "time.dt",
+                format!("1 / (fps dt) = {spf:.3e} steps per frame; expected at most {} (a larger dt or fps)", limits::STEPS_PER_FRAME),
+            ));
         }
-        if self.fluid.particles_per_cell == 0 {
-            return Err(v.err("fluid.particles_per_cell", "expected at least 1"));
-        }
-        let density = v.positive("fluid.density", self.fluid.density)?;
+        v.count("fluid.particles_per_cell", self.fluid.particles_per_cell, 1, limits::PARTICLES_PER_CELL)?;
+        let density = v.range("fluid.density", self.fluid.density, limits::DENSITY, " kg/m³")?;
         if !(0.0..=1.0).contains(&self.fluid.alpha) {
             return Err(v.err("fluid.alpha", format!("expected a PIC fraction in [0, 1], got {}", self.fluid.alpha)));
         }
+        // Newtons per cell or face become m/s² through the mass of a cell.
+        let cell_mass = density * h.powi(3);
         for (i, b) in self.fluid.blocks.iter().enumerate() {
             v.cell_box(&format!("fluid.blocks[{i}]"), b, n)?;
         }
@@ -341,11 +520,12 @@ impl SceneFile {
         let method: Method = self.projection.method.parse().map_err(|e: String| v.err("projection.method", e))?;
         let solver: SolverKind = self.projection.solver.parse().map_err(|e: String| v.err("projection.solver", e))?;
         let tolerance = v.positive("projection.tolerance", self.projection.tolerance)?;
-        if self.projection.max_iterations == 0 {
-            return Err(v.err("projection.max_iterations", "expected at least 1"));
+        if tolerance >= 1.0 {
+            return Err(v.err("projection.tolerance", format!("expected a relative tolerance below 1, got {tolerance}")));
         }
+        v.count("projection.max_iterations", self.projection.max_iterations, 1, limits::MAX_ITERATIONS)?;
         let fx = &self.effects;
-        let gravity = fx.gravity.map(|g| v.finite3("effects.gravity", g)).transpose()?;
+        let gravity = fx.gravity.map(|g| v.bounded("effects.gravity", g, limits::ACCELERATION, " m/s²")).transpose()?;
         let eta_otherwise = match fx.eta_otherwise.as_deref() {
             None | Some("unchanged") => EtaOtherwise::Unchanged,
             Some("zero") => EtaOtherwise::Zero,
@@ -355,21 +535,24 @@ impl SceneFile {
             return Err(v.err("effects.eta_otherwise", format!("only the face method's η rule has this choice, method is {method}")));
         }
         if let Some(r) = &fx.radial {
-            v.finite3("effects.radial.centre", r.centre)?;
+            v.bounded("effects.radial.centre", r.centre, limits::COORDINATE, " cells")?;
             v.positive("effects.radial.strength", r.strength)?;
+            v.bounded("effects.radial.strength", [r.strength], limits::ACCELERATION, " m/s²")?;
         }
         if let Some(f) = fx.top_push {
             v.positive("effects.top_push", f)?;
+            v.bounded("effects.top_push", [f / cell_mass], limits::ACCELERATION, " m/s² (force / (density h³))")?;
         }
         for (i, e) in self.emitters.iter().enumerate() {
             let k = format!("emitters[{i}]");
             v.cell_box(&format!("{k}.region"), &e.region, n)?;
-            v.positive(&format!("{k}.rate"), e.rate)?;
-            if !(e.start >= 0.0 && e.end > e.start) {
+            v.range(&format!("{k}.rate"), e.rate, (f64::MIN_POSITIVE, limits::EMITTER_RATE), " particles/s")?;
+            if !(e.start >= 0.0 && e.end > e.start && e.start.is_finite()) {
                 return Err(v.err(format!("{k}.end"), format!("expected 0 ≤ start < end, got start {} end {}", e.start, e.end)));
             }
-            v.finite3(&format!("{k}.velocity"), e.velocity)?;
+            v.bounded(&format!("{k}.velocity"), e.velocity, limits::SPEED, " m/s")?;
             v.finite3(&format!("{k}.force"), e.force)?;
+            v.bounded(&format!("{k}.force"), e.force.map(|f| f / cell_mass), limits::ACCELERATION, " m/s² (force / (density h³))")?;
         }
         let mut rules = Vec::new();
         for (i, r) in self.tensors.iter().enumerate() {
@@ -412,13 +595,15 @@ impl SceneFile {
                     }
                 }
                 TensorRule::Paraboloid { lambda3 } => {
-                    v.positive(&format!("{k}.lambda3"), *lambda3)?;
+                    v.eigenvalues(&format!("{k}.lambda3"), &[*lambda3])?;
                     Rule::Paraboloid { lambda3: *lambda3 }
                 }
                 TensorRule::Circular { centre, k_min, k_max, eigenvalues, region } => {
                     if k_min > k_max || *k_min < 0 || *k_max >= n[2] as i64 {
                         return Err(v.err(format!("{k}.k_min"), format!("expected 0 ≤ k_min ≤ k_max < {}", n[2])));
                     }
+                    v.bounded(&format!("{k}.centre"), *centre, limits::COORDINATE, " cells")?;
+                    v.eigenvalues(&format!("{k}.eigenvalues"), eigenvalues)?;
                     Tensor::from_eigen(*eigenvalues, [1.0, 0.0, 0.0].into(), [0.0, 1.0, 0.0].into())
                         .map_err(|e| v.err(format!("{k}.eigenvalues"), e.to_string()))?;
                     Rule::Circular {
@@ -433,7 +618,9 @@ impl SceneFile {
                     if k_min > k_max || *k_min < 0 || *k_max >= n[2] as i64 {
                         return Err(v.err(format!("{k}.k_min"), format!("expected 0 ≤ k_min ≤ k_max < {}", n[2])));
                     }
-                    v.positive(&format!("{k}.radius"), *radius)?;
+                    v.range(&format!("{k}.radius"), *radius, (f64::MIN_POSITIVE, limits::COORDINATE), " cells")?;
+                    v.count(&format!("{k}.count"), *count, 0, limits::TUBES)?;
+                    v.eigenvalues(&format!("{k}.background"), &[*background])?;
                     if !(0.0 <= *angle_min && angle_min <= angle_max && *angle_max < 90.0) {
                         return Err(v.err(format!("{k}.angle_min"), "expected 0 ≤ angle_min ≤ angle_max < 90 (degrees)"));
                     }
@@ -452,7 +639,7 @@ impl SceneFile {
         if self.fluid.blocks.is_empty() && self.emitters.is_empty() {
             return Err(v.err("fluid.blocks", "the scene has no fluid: give fluid.blocks or an emitter"));
         }
-        Ok(Scene {
+        let scene = Scene {
             file: file.to_string(),
             name: self.name,
             description: self.description,
@@ -480,7 +667,9 @@ impl SceneFile {
             top_push: fx.top_push,
             emitters: self.emitters,
             rules,
-        })
+        };
+        scene.check_run(scene.frames)?;
+        Ok(scene)
     }
 }
 

@@ -159,6 +159,10 @@ impl Pipeline {
         if s.particles.x.iter().flatten().chain(s.particles.v.iter().flatten()).any(|v| !v.is_finite()) {
             return Err(SimError::NonFinite { step: s.step, what: "particle position or velocity" });
         }
+        let kinetic_energy = s.particles.kinetic_energy(s.particle_mass);
+        if !kinetic_energy.is_finite() {
+            return Err(SimError::NonFinite { step: s.step, what: "kinetic energy" });
+        }
         let r = s.projection.as_ref();
         Ok(StepMetrics {
             step: s.step,
@@ -171,7 +175,7 @@ impl Pipeline {
             div_sum: r.map_or(0.0, |r| r.div_after.sum_abs),
             solver_iterations: r.map_or(0, |r| r.solve.iterations),
             solver_residual: r.map_or(0.0, |r| r.solve.rel_residual),
-            kinetic_energy: s.particles.kinetic_energy(s.particle_mass),
+            kinetic_energy,
             stage_seconds: secs,
         })
     }
