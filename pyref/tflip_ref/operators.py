@@ -1,7 +1,9 @@
 """Global sparse T-gradient and divergence matrices, and the face method's Φ-mapped mask.
 
 Boundary rules (../../docs/deviations.md D4, D5): empty cells hold p = 0; a difference
-between adjacent cells is dropped when either is solid; an edge component is Neumann when
+between adjacent cells is dropped when either is solid; where an edge component averages
+differences (its two pairs, or its four cells' central differences along it) the mean is over
+the pairs / cells without a solid cell; an edge component is Neumann when
 both of its pairs are cut by solids (eqs. 4.10-4.11), a face when an incident cell is solid
 (3.17); an edge term leaves a cell's divergence when its partner across the edge is solid.
 """
@@ -75,16 +77,19 @@ def raw_gradient(grid, method, kind, axis, at, d, rows, coo):
         return
     c00, c10, c01, c11 = cells
     a, b = others(axis)
-    w = 1.0 / (2 * h)
-    if d == a:
-        diff_terms(grid, coo, rows, c10, c00, w)
-        diff_terms(grid, coo, rows, c11, c01, w)
-    elif d == b:
-        diff_terms(grid, coo, rows, c01, c00, w)
-        diff_terms(grid, coo, rows, c11, c10, w)
+    open_ = [grid.klass(c) != SOLID for c in cells]
+    if d in (a, b):
+        pairs = [(c10, c00, 1, 0), (c11, c01, 3, 2)] if d == a else [(c01, c00, 2, 0), (c11, c10, 3, 1)]
+        n = sum((open_[i] & open_[j]).astype(np.float64) for _, _, i, j in pairs)
+        w = 1.0 / (np.maximum(n, 1.0) * h)
+        for plus, minus, _, _ in pairs:
+            diff_terms(grid, coo, rows, plus, minus, w)
     else:
-        for x in cells:
-            central_terms(grid, coo, rows, x, axis, 1.0 / (8 * h))
+        n = sum(o.astype(np.float64) for o in open_)
+        w = 1.0 / (2 * np.maximum(n, 1.0) * h)
+        for x, o in zip(cells, open_):
+            keep = o
+            central_terms(grid, coo, rows[keep], x[keep], axis, w[keep])
 
 
 def component_status(grid, kind, axis, comp, at):
@@ -114,7 +119,10 @@ def gradient_matrix(grid, method):
         st = component_status(grid, kind, axis, comp, at)
         status.append(st)
         cells = incident(kind, axis, at)
-        t_m = sum(grid.tensor(c) for c in cells) / len(cells)
+        # Mean over the non-solid incident cells (identity if all are solid), D4.
+        open_ = [(grid.klass(c) != SOLID).astype(np.float64)[:, None, None] for c in cells]
+        n_open = sum(open_)
+        t_m = np.where(n_open > 0, sum(o * grid.tensor(c) for o, c in zip(open_, cells)) / np.maximum(n_open, 1.0), np.eye(3))
         free = st == FREE
         for d in AXES:
             if method == "isotropic" and d != comp:

@@ -246,17 +246,13 @@ impl Linearized {
                     }
                 });
             }
-            let (cells, n) = point.incident();
-            for c in &cells[..n] {
-                if ctx.class(*c) == CellClass::Solid {
-                    continue;
-                }
-                if let Some(i) = dims.try_index(*c) {
+            point.tensor_terms(&ctx, |c, wt| {
+                if let Some(i) = dims.try_index(c) {
                     for d in 0..3 {
-                        dt[i][(comp.index(), d)] -= wr * grad[d] / n as f64;
+                        dt[i][(comp.index(), d)] -= wr * grad[d] * wt;
                     }
                 }
-            }
+            });
         }
         if let Method::Face(reading) = self.method {
             self.face_matrix_term(&ctx, reading.mask_scale, &full, gbar, pbar, solver, &mut dt)?;

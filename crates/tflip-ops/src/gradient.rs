@@ -12,8 +12,13 @@
 //! empty cells hold `p = 0` (eq. 3.16: their terms stay in the form and evaluate to 0, and
 //! are dropped as matrix columns); every difference is a sum of differences between adjacent
 //! cells, and an adjacent difference across a solid face is zero (zero pressure gradient into
-//! walls, the homogeneous Neumann ghost `p_solid = p_neighbour`). Neumann points themselves
-//! are handled by [`crate::ComponentStatus`]. See docs/deviations.md (D4).
+//! walls, the homogeneous Neumann ghost `p_solid = p_neighbour`). Where an edge component
+//! averages several differences (the two pairs across the edge, the four incident cells'
+//! central differences along it), a pair or cell with a solid cell is left out and the mean
+//! is taken over the rest: the ghost of a solid cell is the fluid cell across the wall, so at
+//! a flat wall the tangential gradient is the fluid's, not half of it (a column of water at
+//! rest stays at rest: tests/physics.rs). Neumann points themselves are handled by
+//! [`crate::ComponentStatus`]. See docs/deviations.md (D4).
 use crate::linform::LinForm;
 use crate::method::{Method, TangentialAverage};
 use crate::point::{CellView, Point};
@@ -63,16 +68,25 @@ pub fn raw_gradient_each(method: Method, ctx: &impl CellView, point: &Point, d: 
             assert!(method.uses_edges(), "{method} has no edge points");
             let (a, b) = along.others();
             let ([c00, c10, c01, c11], _) = point.incident();
-            let w = 1.0 / (2.0 * h);
+            let open = |c: Cell| !ctx.solid(c);
+            // The mean of the pairs (plus, minus) that have no solid cell.
+            let mut pairs = |pairs: [(Cell, Cell); 2]| {
+                let n = pairs.iter().filter(|(p, m)| open(*p) && open(*m)).count();
+                if n > 0 {
+                    for (p, m) in pairs {
+                        diff(emit, ctx, p, m, 1.0 / (n as f64 * h));
+                    }
+                }
+            };
             if d == a {
-                diff(emit, ctx, c10, c00, w);
-                diff(emit, ctx, c11, c01, w);
+                pairs([(c10, c00), (c11, c01)]);
             } else if d == b {
-                diff(emit, ctx, c01, c00, w);
-                diff(emit, ctx, c11, c10, w);
+                pairs([(c01, c00), (c11, c10)]);
             } else {
-                for x in [c00, c10, c01, c11] {
-                    central(emit, ctx, x, along, 1.0 / (8.0 * h));
+                let cells = [c00, c10, c01, c11];
+                let n = cells.iter().filter(|c| open(**c)).count();
+                for x in cells.into_iter().filter(|c| open(*c)) {
+                    central(emit, ctx, x, along, 1.0 / (2.0 * n as f64 * h));
                 }
             }
         }

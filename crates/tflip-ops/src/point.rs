@@ -161,14 +161,30 @@ impl Point {
             }
         }
     }
-    /// The tensor of the point: mean of the incident cells' tensors (eqs. 3.14, 4.3, 4.5).
+    /// The tensor of the point: mean of the incident cells' tensors (eqs. 3.14, 4.3, 4.5),
+    /// over the cells that are not solid (a solid cell's tensor is that of the medium across
+    /// the wall, as its pressure ghost is: docs/deviations.md D4); the identity if all are.
     pub fn tensor(&self, ctx: &impl CellView) -> Matrix3<f64> {
-        let (cells, n) = self.incident();
         let mut t = Matrix3::zeros();
-        for c in &cells[..n] {
-            t += ctx.tensor(*c);
+        let mut any = false;
+        self.tensor_terms(ctx, |c, w| {
+            t += ctx.tensor(c) * w;
+            any = true;
+        });
+        if any {
+            t
+        } else {
+            Matrix3::identity()
         }
-        t / n as f64
+    }
+    /// The terms of [`Point::tensor`]: each non-solid incident cell with its weight
+    /// `1 / (number of them)` (the one definition the adjoint differentiates).
+    pub fn tensor_terms(&self, ctx: &impl CellView, mut f: impl FnMut(Cell, f64)) {
+        let (cells, n) = self.incident();
+        let m = cells[..n].iter().filter(|c| !ctx.solid(**c)).count();
+        for c in cells[..n].iter().filter(|c| !ctx.solid(**c)) {
+            f(*c, 1.0 / m as f64);
+        }
     }
     /// Boundary status of stored component `comp`.
     pub fn status(&self, ctx: &impl CellView, comp: Axis) -> ComponentStatus {

@@ -32,10 +32,29 @@ pub fn divergence_field(method: Method, ctx: &OpContext, vel: &StaggeredVelocity
         .collect()
 }
 
-/// Set every Neumann component to the solid velocity (0: solids are static, thesis §5).
+/// Set every Neumann component to the solid velocity (0: solids are static, thesis §5). This
+/// is the projection's own boundary rule (the `N` of the explicit operators).
 pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
     for_each_component(method, ctx, vel, |st, u, _| {
         if st == ComponentStatus::Neumann {
+            *u = 0.0;
+        }
+    });
+}
+
+/// The simulator's static solids (METHOD.md: "solid faces and edges are static"): every
+/// Neumann component, and every component with a solid incident cell and no fluid one (inside
+/// a wall, or on a solid's face towards air), is set to the solid velocity 0, within one cell
+/// of the fluid — everything P2G writes and G2P reads around it (docs/deviations.md S11).
+/// Without the second part, gravity accumulates in the samples inside walls and G2P hands it
+/// to the particles next to them: a column of water at rest does not stay at rest.
+pub fn solids_at_rest(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
+    visit_components(method, ctx, vel, 1, |st, u, (point, _)| {
+        let in_solid = || {
+            let (cells, n) = point.incident();
+            cells[..n].iter().any(|&c| ctx.classes.get(c) == CellClass::Solid)
+        };
+        if st == ComponentStatus::Neumann || (st == ComponentStatus::Inactive && in_solid()) {
             *u = 0.0;
         }
     });
@@ -50,7 +69,19 @@ pub(crate) fn for_each_component(
     vel: &mut StaggeredVelocity,
     f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
 ) {
+    visit_components(method, ctx, vel, 0, f)
+}
+
+/// [`for_each_component`] over the fluid's bounding box widened by `margin` cells.
+fn visit_components(
+    method: Method,
+    ctx: &OpContext,
+    vel: &mut StaggeredVelocity,
+    margin: i64,
+    f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
+) {
     let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return };
+    let (lo, hi) = (lo.map(|v| v - margin), hi.map(|v| v + margin));
     let dims = ctx.dims;
     for c in velocity_components(&dims, method.uses_edges() && vel.edges.is_some()) {
         let Some([bx, by, bz]) = c.lattice.touching(lo, hi) else { continue };

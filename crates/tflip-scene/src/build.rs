@@ -89,7 +89,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     stages.push(Box::new(SortParticles));
     stages.push(Box::new(ParticlesToGrid));
     stages.push(Box::new(Classify));
-    stages.push(Box::new(SaveGrid));
+    stages.push(Box::new(SaveGrid(method)));
     if let Some(g) = scene.gravity {
         stages.push(Box::new(Gravity(g)));
     }

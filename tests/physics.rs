@@ -1,0 +1,253 @@
+//! The simulator against expectations from outside the code: hydrostatics, a sloshing
+//! standing wave against linear water-wave theory, and the effects doing what the scene
+//! file says (emitter counts and velocities, the push's and the radial force's
+//! accelerations, the tube field's geometry, `Scene::scaled`).
+use tflip::grid::CellClass;
+use tflip::scene::{self, Simulation};
+
+/// The consistent methods (face-literal, chapter 3 exactly as printed, is not: see below).
+const METHODS: [&str; 4] = ["face-edge", "faces-only", "face", "isotropic"];
+
+fn build(text: &str) -> Simulation {
+    scene::build(scene::parse(text, "physics.toml").unwrap_or_else(|e| panic!("{e}\n{text}")))
+}
+
+/// A closed box of water, 8 cells deep (k = 1..=8 above the floor wall), h = 0.1 m, ρ = 1000.
+fn column(method: &str, tensor: &str) -> String {
+    format!(
+        r#"
+name = "column"
+[grid]
+size = [8, 8, 14]
+h = 0.1
+[time]
+dt = 0.005
+frames = 10
+[fluid]
+particles_per_cell = 8
+density = 1000.0
+blocks = [{{ min = [1, 1, 1], max = [7, 7, 9] }}]
+[projection]
+method = "{method}"
+tolerance = 1e-12
+[effects]
+gravity = [0.0, 0.0, -9.81]
+surface_condition = true
+tensor_advection = true
+{tensor}
+"#
+    )
+}
+
+/// At rest under gravity the column stays at rest and its pressure is hydrostatic,
+/// p = ρ g depth / T_zz (rest needs T ∇p = ρ g, so a uniform diagonal tensor scales the
+/// pressure by 1/T_zz and leaves the fluid at rest), for every consistent method, with the
+/// surface condition and tensor advection on and off. Depth is measured from the top of the
+/// fluid (z = 9h). The discretisation puts p = 0 at the empty cell's centre, h/2 above the
+/// true surface, so the discrete pressure is ρ g (depth + h/2) / T_zz — that, to round-off,
+/// is the assertion; its error against the continuous ρ g depth / T_zz is ρ g h / 2 / T_zz.
+/// The chapter-4 surface rule (4.14, `u ↦ T u` on fluid–empty faces; faces-only and
+/// isotropic use it too, S8) scales the top faces' gravity by T_zz, which shifts the whole
+/// column's pressure by the constant ρ g h (T_zz − 1) / T_zz: the slope, what rest needs, is
+/// asserted then, and the shift is printed. The isotropic method's projection ignores T
+/// (p = ρ g (depth + h/2)); its surface rule does not. The tensor's eigenvalues are below 1: with a
+/// gain above 1 the chapter-4 surface rule multiplies surface velocities (round-off too) by
+/// the gain every step, the known instability of docs/deviations.md S10.
+#[test]
+fn a_column_at_rest_stays_at_rest_with_hydrostatic_pressure() {
+    let (rho, g, h) = (1000.0, 9.81, 0.1);
+    let diag = "[[tensors]]\nkind = \"uniform\"\ntensor = { eigenvalues = [0.5, 0.8, 0.25], e1 = [1.0, 0.0, 0.0], e2 = [0.0, 1.0, 0.0] }";
+    for (tensor, tzz) in [("", 1.0), (diag, 0.25)] {
+        for method in METHODS {
+            for surface in [true, false] {
+                let what = format!("{method}, T_zz = {tzz}, surface condition {surface}");
+                let text = column(method, tensor).replace("surface_condition = true", &format!("surface_condition = {surface}"));
+                let mut sim = build(&text);
+                let x0 = sim.state.particles.x.clone();
+                let mut vmax = 0.0f64;
+                for _ in 0..200 {
+                    sim.pipeline.step(&mut sim.state).unwrap_or_else(|e| panic!("{what}: {e}"));
+                    vmax = sim.state.particles.v.iter().flatten().fold(vmax, |m, v| m.max(v.abs()));
+                }
+                let moved =
+                    sim.state.particles.x.iter().zip(&x0).flat_map(|(a, b)| (0..3).map(move |d| (a[d] - b[d]).abs())).fold(0.0, f64::max);
+                // One step of gravity is g Δt = 0.05 m/s; rest means 1e-6 of that.
+                assert!(vmax < 5e-8 && moved < 1e-9, "{what}: max speed {vmax:e} m/s, moved {moved:e} m over 200 steps");
+                let p = &sim.state.projection.as_ref().unwrap().cell_p;
+                let dims = sim.state.classes.dims;
+                // The tensor the projection sees (the isotropic method's is I).
+                let tp = if method == "isotropic" { 1.0 } else { tzz };
+                let scale = rho * g * 9.0 * h / tp;
+                let chapter4_rule = surface && method != "face";
+                let mut shift = (f64::INFINITY, f64::NEG_INFINITY);
+                for k in 1..=8i64 {
+                    for j in 1..=6i64 {
+                        for i in 1..=6i64 {
+                            let c = [i, j, k];
+                            assert_eq!(sim.state.classes.get(c), CellClass::Fluid, "{what}: {c:?}");
+                            let depth = 9.0 * h - (k as f64 + 0.5) * h;
+                            let discrete = rho * g * (depth + h / 2.0) / tp;
+                            let got = p[dims.index(c)];
+                            let off = got - discrete;
+                            shift = (shift.0.min(off), shift.1.max(off));
+                            if !chapter4_rule || tzz == 1.0 {
+                                assert!(off.abs() <= 1e-9 * scale, "{what}: p{c:?} = {got}, ρ g (depth + h/2) / T_zz = {discrete}");
+                            }
+                        }
+                    }
+                }
+                // The slope is exact in every case: a constant shift at most.
+                assert!(shift.1 - shift.0 <= 1e-9 * scale, "{what}: pressure off hydrostatic by {shift:?} Pa, not a constant");
+                if chapter4_rule && tzz != 1.0 {
+                    let want = rho * g * h * (tzz - 1.0) / tp;
+                    assert!((shift.0 - want).abs() <= 1e-9 * scale, "{what}: shift {} Pa, expected ρ g h (T_zz − 1) / T_p = {want}", shift.0);
+                }
+                eprintln!(
+                    "{what}: max speed {vmax:.1e} m/s over 200 steps; p = ρ g (depth + h/2) / T_p {:+.1} Pa (the continuous ρ g depth / T_p is {:.1} Pa off)",
+                    shift.0,
+                    rho * g * h / 2.0 / tp
+                );
+            }
+        }
+    }
+}
+
+/// Finding: chapter 3 exactly as printed (`face-literal`, docs/deviations.md D1/D2) does not
+/// hold a column at rest — its T = I mask is not a consistent Laplacian, and the column blows
+/// up. The harness reports it rather than hides it; this test fails if that changes.
+#[test]
+fn the_literal_face_method_does_not_hold_a_column_at_rest() {
+    let mut sim = build(&column("face-literal", ""));
+    let mut vmax = 0.0f64;
+    for _ in 0..50 {
+        if sim.pipeline.step(&mut sim.state).is_err() {
+            vmax = f64::INFINITY;
+            break;
+        }
+        vmax = sim.state.particles.v.iter().flatten().fold(vmax, |m, v| m.max(v.abs()));
+    }
+    eprintln!("face-literal: max speed {vmax:.3e} m/s after 50 steps at rest");
+    assert!(vmax > 1.0, "face-literal now stays at rest ({vmax:e} m/s): update docs/deviations.md and this finding");
+}
+
+/// A free blob (8 × 8 × 8 cells of fluid, far from every wall) in an otherwise empty box.
+fn blob(effects: &str) -> String {
+    format!(
+        r#"
+name = "blob"
+[grid]
+size = [24, 24, 24]
+h = 0.5
+[time]
+dt = 0.01
+frames = 10
+[fluid]
+particles_per_cell = 8
+density = 1000.0
+blocks = [{{ min = [8, 8, 8], max = [16, 16, 16] }}]
+[projection]
+method = "face-edge"
+tolerance = 1e-12
+[effects]
+{effects}
+"#
+    )
+}
+
+fn mean_velocity(sim: &Simulation) -> [f64; 3] {
+    let n = sim.state.particles.len() as f64;
+    let mut m = [0.0; 3];
+    for v in &sim.state.particles.v {
+        for d in 0..3 {
+            m[d] += v[d] / n;
+        }
+    }
+    m
+}
+
+/// Forces on a free body: gravity gives every particle g t (free fall, 10 steps); the radial
+/// force of §5.2.1 on a blob far from its centre gives the body `strength · Δt` towards the
+/// centre (the mean of the unit vectors over the blob, computed here from the particle
+/// positions). The push of §5.1.4 as read in S4 (F / (ρ h³) on the top face of every fluid
+/// cell under an empty one) should give the body the impulse `N_top F Δt` a step (the
+/// projection of a free body adds no net force: p = 0 all around it); **finding**: it gives
+/// 24.5 % of it, every step (the pushed faces are surface samples, which the particles read at
+/// half weight and the projection spreads) — docs/deviations.md S4, issue 10 item 4.
+#[test]
+fn gravity_the_radial_force_and_the_push_give_the_body_the_stated_accelerations() {
+    let dt = 0.01;
+    // Free fall.
+    let mut sim = build(&blob("gravity = [0.0, 0.0, -9.81]"));
+    for _ in 0..10 {
+        sim.pipeline.step(&mut sim.state).unwrap();
+    }
+    let vz: Vec<f64> = sim.state.particles.v.iter().map(|v| v[2]).collect();
+    let worst = vz.iter().map(|v| (v + 9.81 * 0.1).abs()).fold(0.0, f64::max);
+    let lateral = sim.state.particles.v.iter().map(|v| v[0].abs().max(v[1].abs())).fold(0.0, f64::max);
+    assert!(worst < 1e-9 && lateral < 1e-9, "free fall: v_z off g t by {worst:e}, lateral {lateral:e} m/s");
+    // Radial force towards a centre 40 m away along x (the blob is at x ≈ 6 m).
+    let (strength, cx) = (10.0, 46.0);
+    let mut sim = build(&blob(&format!("radial = {{ centre = [{}, 12.0, 12.0], strength = {strength} }}", cx / 0.5)));
+    let x0 = sim.state.particles.x.clone();
+    sim.pipeline.step(&mut sim.state).unwrap();
+    let n = x0.len() as f64;
+    let mut want = [0.0; 3];
+    for x in &x0 {
+        let d = [cx - x[0], 6.0 - x[1], 6.0 - x[2]];
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        for k in 0..3 {
+            want[k] += strength * dt * d[k] / r / n;
+        }
+    }
+    let got = mean_velocity(&sim);
+    let err = (0..3).map(|k| (got[k] - want[k]).abs()).fold(0.0, f64::max);
+    eprintln!("radial: body velocity {got:?}, stated {want:?} (error {:.2} %)", 100.0 * err / (strength * dt));
+    assert!(err < 0.01 * strength * dt, "radial: body velocity {got:?} vs {want:?}");
+    // The push: 64 top faces of an 8 × 8 top layer, 512 fluid cells.
+    let force = 100.0;
+    let mut sim = build(&blob(&format!("top_push = {force}")));
+    sim.pipeline.step(&mut sim.state).unwrap();
+    let (rho, h) = (1000.0, 0.5);
+    let want = -(64.0 / 512.0) * force / (rho * h * h * h) * dt;
+    let got = mean_velocity(&sim);
+    eprintln!("push: body v_z {:.6e}, stated {want:.6e} ({:.1} % of it)", got[2], 100.0 * got[2] / want);
+    let ratio = got[2] / want;
+    assert!((0.2..0.3).contains(&ratio), "push: the body gets {:.1} % of the stated impulse (the finding says 24.5 %): update S4", 100.0 * ratio);
+    assert!(got[0].abs() < 1e-3 * want.abs() && got[1].abs() < 1e-3 * want.abs(), "push: sideways {got:?}");
+}
+
+/// Emitters insert ⌊rate (t − start)⌋ particles by time t (while active, never inside a
+/// solid), at the stated velocity, inside their region.
+#[test]
+fn emitters_insert_rate_times_time_particles_with_the_stated_velocity() {
+    let text = blob("").replace(
+        "[effects]",
+        "[[emitters]]\nregion = { min = [2, 2, 2], max = [5, 4, 3] }\nrate = 1234.5\nstart = 0.05\nend = 0.5\nvelocity = [1.5, -2.0, 0.25]\n[effects]",
+    );
+    let mut sim = build(&text);
+    let n0 = sim.state.particles.len();
+    let mut seen = n0;
+    for step in 1..=60u64 {
+        sim.pipeline.step(&mut sim.state).unwrap();
+        let t = step as f64 * 0.01;
+        let want = (1234.5 * (t.min(0.5) - 0.05).max(0.0)).floor() as usize;
+        assert_eq!(sim.state.particles.len() - n0, want, "after {step} steps (t = {t})");
+        seen = sim.state.particles.len();
+    }
+    assert_eq!(seen - n0, 555, "⌊1234.5 × 0.45⌋");
+    // The emitter itself: positions in the region (metres), the stated velocity.
+    let e = tflip::sim::emitter::Emitter {
+        min: [1.0, 1.0, 1.0],
+        max: [2.5, 2.0, 1.5],
+        rate: 1000.0,
+        start: 0.0,
+        end: 1.0,
+        velocity: [1.5, -2.0, 0.25],
+        acceleration: [0.0; 3],
+        seed: 7,
+    };
+    let mut p = tflip::sim::particles::Particles::default();
+    let added = e.emit(&mut p, &sim.state.solids, 3, 0.01);
+    assert_eq!(added, 10);
+    assert!(p.x.iter().all(|x| e.contains(*x)) && p.v.iter().all(|v| *v == [1.5, -2.0, 0.25]));
+}
