@@ -251,3 +251,190 @@ fn emitters_insert_rate_times_time_particles_with_the_stated_velocity() {
     assert_eq!(added, 10);
     assert!(p.x.iter().all(|x| e.contains(*x)) && p.v.iter().all(|v| *v == [1.5, -2.0, 0.25]));
 }
+
+/// The first sloshing mode of a box of water, length L = n cells (2n cells per wavelength,
+/// k = π/L), depth H = n/2 cells, thin in y: linear water-wave theory gives
+/// ω² = g k tanh(k H). The surface starts at rest as H + A cos(k x) (A = H/8, particles above
+/// it removed); the period is the mean spacing of the extrema of the horizontal centre of mass
+/// over about two periods. Returns (measured, theory) in seconds.
+fn sloshing_period(method: &str, n: usize) -> (f64, f64) {
+    let (h, g) = (1.6 / n as f64, 9.81);
+    let (l, depth) = (1.6, 0.8);
+    let text = format!(
+        r#"
+name = "slosh"
+[grid]
+size = [{nx}, 5, {nz}]
+h = {h}
+[time]
+dt = 0.0025
+frames = 10
+[fluid]
+particles_per_cell = 16
+density = 1000.0
+alpha = 0.0
+blocks = [{{ min = [1, 1, 1], max = [{bx}, 4, {bz}] }}]
+[projection]
+method = "{method}"
+tolerance = 1e-10
+[effects]
+gravity = [0.0, 0.0, -{g}]
+surface_condition = true
+"#,
+        nx = n + 2,
+        nz = n + 2,
+        bx = n + 1,
+        bz = n / 2 + n / 8 + 2,
+    );
+    let mut sim = build(&text);
+    let k = std::f64::consts::PI / l;
+    let amp = depth / 8.0;
+    // Keep the particles under z = h + H + A cos(k (x − h)) (the floor wall is one cell).
+    let p = &mut sim.state.particles;
+    let keep: Vec<bool> = p.x.iter().map(|x| x[2] < h + depth + amp * (k * (x[0] - h)).cos()).collect();
+    let mut it = keep.iter();
+    p.x.retain(|_| *it.next().unwrap());
+    p.v.truncate(p.x.len());
+    let omega = (g * k * (k * depth).tanh()).sqrt();
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let dt = 0.0025;
+    let steps = (2.3 * period / dt) as usize;
+    let mut xs = Vec::with_capacity(steps + 1);
+    let cm = |p: &tflip::sim::particles::Particles| p.x.iter().map(|x| x[0]).sum::<f64>() / p.len() as f64;
+    xs.push(cm(&sim.state.particles));
+    for _ in 0..steps {
+        sim.pipeline.step(&mut sim.state).unwrap_or_else(|e| panic!("{method}: {e}"));
+        xs.push(cm(&sim.state.particles));
+    }
+    // Extrema: t = 0 (released at rest) and every sign change of the slope of a 9-step
+    // running mean (parabolic refinement), at least a quarter period apart.
+    let sm: Vec<f64> = (0..xs.len()).map(|i| { let (a, b) = (i.saturating_sub(4), (i + 5).min(xs.len())); xs[a..b].iter().sum::<f64>() / (b - a) as f64 }).collect();
+    let mut ext = vec![0.0];
+    for i in 5..sm.len() - 5 {
+        let (d0, d1) = (sm[i] - sm[i - 1], sm[i + 1] - sm[i]);
+        if d0 * d1 < 0.0 && i as f64 * dt - ext.last().unwrap() > period / 4.0 {
+            let f = 0.5 * (sm[i - 1] - sm[i + 1]) / (sm[i - 1] - 2.0 * sm[i] + sm[i + 1]);
+            ext.push((i as f64 + f) * dt);
+        }
+    }
+    assert!(ext.len() >= 4, "{method}, {n} cells: extrema at {ext:?}");
+    let measured = 2.0 * (ext[ext.len() - 1] - ext[0]) / (ext.len() - 1) as f64;
+    (measured, period)
+}
+
+/// **Finding** (docs/deviations.md S13): the period comes out longer than linear theory by
+/// 12 % (face + edge) and 20 % (isotropic) at 32 cells per wavelength, 9.8 % and 9.5 % at 64 —
+/// not the few per cent a second-order free surface gives; p = 0 sits at the empty cell's
+/// centre and a cell is fluid if it holds a particle, a first-order surface. The test pins the
+/// sign, the size and, for the isotropic method, that refining reduces it.
+#[test]
+fn the_sloshing_period_against_linear_wave_theory() {
+    let mut errs = Vec::new();
+    for (method, n) in [("isotropic", 16), ("isotropic", 32), ("face-edge", 16)] {
+        let (measured, theory) = sloshing_period(method, n);
+        let err = measured / theory - 1.0;
+        eprintln!("{method}, {} cells per wavelength: sloshing period {measured:.4} s, linear theory {theory:.4} s ({:+.2} %)", 2 * n, 100.0 * err);
+        assert!(err > 0.0 && err < 0.25, "{method}, {n}: period {measured} s vs {theory} s");
+        errs.push(err);
+    }
+    assert!(errs[1] < 0.7 * errs[0], "isotropic: refining 32 -> 64 cells per wavelength should reduce the error: {errs:?}");
+}
+
+/// The tube field of §5.1.4 has the geometry the scene file states: inside `k_min..=k_max`
+/// every cell is the background gain or the identity, the identity cells of each layer form
+/// the tube's cross-section (area π r² / cos θ), and its centre moves tan θ cells per layer
+/// for the stated polar angle; outside the range the field is untouched.
+#[test]
+fn the_tube_field_has_the_stated_geometry() {
+    for (seed, angle) in [(3u64, 30.0f64), (11, 45.0), (5, 0.0)] {
+        let text = format!(
+            r#"
+name = "tubes"
+[grid]
+size = [48, 48, 14]
+[time]
+dt = 0.01
+frames = 1
+[fluid]
+blocks = [{{ min = [1, 1, 12], max = [2, 2, 13] }}]
+[projection]
+method = "face-edge"
+[[tensors]]
+kind = "tubes"
+k_min = 1
+k_max = 10
+background = 0.1
+count = 1
+radius = 2.0
+angle_min = {angle}
+angle_max = {angle}
+seed = {seed}
+"#
+        );
+        let sc = scene::parse(&text, "tubes.toml").unwrap();
+        let field = scene::build_tensor_field(&sc);
+        let bg = tflip::grid::Tensor::isotropic(0.1).unwrap();
+        let id = tflip::grid::Tensor::IDENTITY;
+        let mut centres = Vec::new();
+        for k in 0..14i64 {
+            let mut cells = Vec::new();
+            for j in 0..48i64 {
+                for i in 0..48i64 {
+                    let t = field.tensors[field.dims.index([i, j, k])];
+                    if (1..=10).contains(&k) {
+                        assert!(t == bg || t == id, "layer {k}: a tensor that is neither background nor tube");
+                        if t == id {
+                            cells.push([i as f64 + 0.5, j as f64 + 0.5]);
+                        }
+                    } else {
+                        assert!(t == id, "layer {k} is outside the range and must be untouched");
+                    }
+                }
+            }
+            if (1..=10).contains(&k) {
+                let c = cells.iter().fold([0.0, 0.0], |a, c| [a[0] + c[0], a[1] + c[1]]).map(|v| v / cells.len().max(1) as f64);
+                let inside = c.iter().all(|v| (4.0..44.0).contains(v));
+                if inside {
+                    let area = std::f64::consts::PI * 4.0 / angle.to_radians().cos();
+                    let n = cells.len() as f64;
+                    assert!((n / area - 1.0).abs() < 0.35, "seed {seed}, {angle}°, layer {k}: {n} tube cells, area {area:.1}");
+                    centres.push((k as f64, c));
+                }
+            }
+        }
+        assert!(centres.len() >= 6, "seed {seed}: the tube should stay inside the grid for most layers");
+        // Horizontal displacement of the centre per layer against tan θ (least squares slope).
+        let (k0, c0) = centres[0];
+        let (k1, c1) = *centres.last().unwrap();
+        let per_layer = ((c1[0] - c0[0]).powi(2) + (c1[1] - c0[1]).powi(2)).sqrt() / (k1 - k0);
+        let want = angle.to_radians().tan();
+        eprintln!("tube seed {seed}: {per_layer:.3} cells/layer, tan {angle}° = {want:.3}");
+        assert!((per_layer - want).abs() < 0.12, "seed {seed}: centre moves {per_layer} cells per layer, tan θ = {want}");
+    }
+}
+
+/// `Scene::scaled` scales what it says it scales: sizes, boxes, particle counts (×f³),
+/// emitter rates (×f³), the radial and circular centres and ranges.
+#[test]
+fn scaled_scenes_scale_their_geometry() {
+    let s = scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/parameters_a.toml"))).unwrap();
+    let d = s.scaled(2.0);
+    assert_eq!(d.size, s.size.map(|v| 2 * v));
+    assert_eq!(d.initial_particles(), 8 * s.initial_particles());
+    for (a, b) in s.blocks.iter().zip(&d.blocks) {
+        assert_eq!(b.min, a.min.map(|v| 2 * v));
+        assert_eq!(b.max, a.max.map(|v| 2 * v));
+    }
+    let (fa, fb) = (scene::build_tensor_field(&s), scene::build_tensor_field(&d));
+    let aniso = |f: &tflip::grid::TensorField| f.tensors.iter().filter(|t| **t != tflip::grid::Tensor::IDENTITY).count();
+    // Scaled by 2 the 4 layers k = 1..=4 become the 8 layers 2..=9 (before the fix, 2..=8: an
+    // inclusive range scaled as its end points). The original's 4 cells on the axis (centre
+    // 15.5 is a cell centre; no tangent there, left I) have no counterpart: the scaled axis
+    // (31.0) passes between cell centres.
+    assert_eq!(aniso(&fb), 8 * (aniso(&fa) + 4), "the circular field's cells scale with the volume");
+    let c = scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cloth_l3_02.toml"))).unwrap();
+    let e = c.scaled(0.5);
+    assert_eq!(e.emitters[0].rate, c.emitters[0].rate / 8.0);
+    let r = scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/projection_planar.toml"))).unwrap();
+    assert_eq!(r.scaled(2.0).radial.unwrap().centre, r.radial.clone().unwrap().centre.map(|v| 2.0 * v));
+}

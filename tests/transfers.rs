@@ -109,6 +109,72 @@ fn p2g_of_a_uniform_velocity_is_that_velocity_wherever_weighted() {
     }
 }
 
+/// P2G of a linear particle field: exact at every sample whose whole kernel support holds
+/// particles on a lattice symmetric about it (2 × 2 × 2 per cell at ¼ and ¾), and, with the
+/// seeding's jitter (8 uniform particles per cell), off by |∇u| times the distance from the
+/// sample to the weighted centroid of its particles: below 0.3 h here (0.17 h measured for
+/// this seed; a kernel displaced by h/2 gives 0.5 h) — both layouts.
+#[test]
+fn p2g_of_a_linear_field_is_exact_on_a_symmetric_lattice_and_bounded_with_jitter() {
+    let dims = GridDims::new([6, 7, 5], 0.25);
+    let h = dims.h;
+    let lin = |x: [f64; 3]| [0.5 + 2.0 * x[0] - x[1] + 0.25 * x[2], -1.0 + 0.5 * x[0] + 3.0 * x[2], 2.0 - x[0] + 1.5 * x[1] - 0.75 * x[2]];
+    // |∇u_c| of each component.
+    let grad = [(4.0f64 + 1.0 + 0.0625).sqrt(), (0.25f64 + 9.0).sqrt(), (1.0f64 + 2.25 + 0.5625).sqrt()];
+    let n = dims.n();
+    let mut lattice = Particles::default();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                for o in 0..8 {
+                    let f = |bit: usize| if o >> bit & 1 == 0 { 0.25 } else { 0.75 };
+                    let x = [(i as f64 + f(0)) * h, (j as f64 + f(1)) * h, (k as f64 + f(2)) * h];
+                    lattice.push(x, lin(x));
+                }
+            }
+        }
+    }
+    let mut jitter = Particles::default();
+    let mut rng = Rng::new(17);
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                for _ in 0..8 {
+                    let x = [(i as f64 + rng.range(0.0, 1.0)) * h, (j as f64 + rng.range(0.0, 1.0)) * h, (k as f64 + rng.range(0.0, 1.0)) * h];
+                    jitter.push(x, lin(x));
+                }
+            }
+        }
+    }
+    for with_edges in [false, true] {
+        for (name, mut p) in [("lattice", lattice.clone()), ("jitter", jitter.clone())] {
+            let bins = sort_by_cell(&mut p, &dims);
+            let vel = particles_to_grid(&dims, &p, &bins, with_edges);
+            let mut checked = 0;
+            let mut worst = 0.0f64;
+            for ((comp, pos, _), got) in sample_positions(&dims, with_edges).iter().zip(stored(&vel, with_edges)) {
+                for (s, g) in pos.iter().zip(got) {
+                    // Samples whose support [s − h, s + h]³ lies inside the particles' domain.
+                    if !(0..3).all(|d| s[d] >= h - 1e-12 && s[d] <= n[d] as f64 * h - h + 1e-12) {
+                        continue;
+                    }
+                    let err = (g - lin(*s)[comp.index()]).abs();
+                    worst = worst.max(err);
+                    checked += 1;
+                    if name == "lattice" {
+                        assert!(err < 1e-12, "edges {with_edges}, {comp:?} at {s:?}: {g} vs {}", lin(*s)[comp.index()]);
+                    } else {
+                        let bound = 0.3 * grad[comp.index()] * h;
+                        assert!(err < bound, "edges {with_edges}, {comp:?} at {s:?}: error {err} ≥ 0.3 |∇u| h = {bound}");
+                    }
+                }
+            }
+            assert!(checked > 100, "{checked} samples checked");
+            eprintln!("P2G of a linear field, {name}, edges {with_edges}: worst error {worst:.2e} over {checked} samples");
+        }
+    }
+}
+
 #[test]
 fn g2p_reproduces_a_linear_field_at_every_interior_particle() {
     let dims = GridDims::new([6, 5, 7], 0.25);

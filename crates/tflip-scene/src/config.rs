@@ -675,11 +675,14 @@ impl SceneFile {
 
 impl Scene {
     /// The same scene on a grid `factor` times finer or coarser: sizes, boxes, layer
-    /// indices, circular-field centres and k ranges, tube ranges and radii and the radial
+    /// indices, circular-field centres and k ranges (inclusive ranges as the cells they
+    /// cover), tube ranges and radii and the radial
     /// centre scale with it (rounded to cells); the paraboloid is defined by the grid
     /// already. Δt is kept (the sweep varies resolution at fixed Δt).
     pub fn scaled(&self, factor: f64) -> Scene {
         let si = |v: i64| (v as f64 * factor).round() as i64;
+        // An inclusive range k_min..=k_max covers cells [k_min, k_max + 1): scale that.
+        let last = |lo: i64, hi: i64| (si(hi + 1) - 1).max(si(lo));
         let s3 = |v: [i64; 3]| v.map(si);
         let sbox = |b: &CellBox| {
             let mut n = CellBox { min: s3(b.min), max: s3(b.max) };
@@ -710,13 +713,13 @@ impl Scene {
                 Rule::Circular { centre, k_min, k_max, eigenvalues, region } => Rule::Circular {
                     centre: centre.map(|v| v * factor),
                     k_min: si(*k_min),
-                    k_max: si(*k_max).max(si(*k_min)),
+                    k_max: last(*k_min, *k_max),
                     eigenvalues: *eigenvalues,
                     region: *region,
                 },
                 Rule::Tubes { k_min, k_max, background, count, radius, angles, seed } => Rule::Tubes {
                     k_min: si(*k_min),
-                    k_max: si(*k_max),
+                    k_max: last(*k_min, *k_max),
                     background: *background,
                     count: *count,
                     radius: radius * factor,
