@@ -161,6 +161,10 @@ fn gradients_match_central_differences() {
         "worst disagreement with central differences (step 1e-5 relative): {worst:.2e} of the largest tensor derivative; {worst_own:.2e} entry-relative for entries above 1e-3 of it; {skipped} tiny-eigenvalue checks skipped"
     );
     assert!(skipped <= 5, "{skipped} eigenvalue checks skipped");
+    // Entry-relative, for entries above 1e-3 of the largest: central differences of step
+    // 1e-5 carry round-off ~ε L / h ≈ 1e-11 of L, up to 1e-8 of an entry 1e-3 of the largest,
+    // and truncation ~h² (measured worst 1.9e-6: the loss's curvature in the wall's tensors).
+    assert!(worst_own <= 1e-5, "worst entry-relative disagreement {worst_own:e}");
 }
 
 /// The tensor-design example converges to the λ3 whose flux it was given.

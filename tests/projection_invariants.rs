@@ -75,6 +75,19 @@ fn face_method_residual_divergence_is_measured() {
                 let r = out.unwrap_or_else(|e| panic!("{name}: {e}"));
                 let ratio = r.div_after.max_abs / r.div_before.max_abs;
                 assert!(ratio > 1e-6, "{name}: the face method unexpectedly reached ratio {ratio:e}");
+                // From above: the measured ratios (random rotated 1.65, the 1e-5 wall 4.71,
+                // planar 0.28, gain 6 0.16, discontinuous 0.37) within a factor 1.5 — an update
+                // that does nothing leaves the ratio at 1, one that doubles the gradient moves
+                // each of them far out.
+                let measured = match name {
+                    "random_rotated" => 1.65,
+                    "extreme_1e-5_wall" => 4.71,
+                    "planar_layer" => 0.283,
+                    "gain_6" => 0.158,
+                    "discontinuous_j_le_i" => 0.366,
+                    other => panic!("no measured ratio for {other}"),
+                };
+                assert!(ratio < 1.5 * measured && ratio > measured / 1.5, "{name}: ratio {ratio:.3} (measured {measured})");
             }
         }
     }

@@ -1,4 +1,5 @@
-//! The FLIP step end to end: classic FLIP for T = I, determinism, conservation, rest,
+//! The FLIP step end to end: classic FLIP for T = I, determinism, conservation (rest under
+//! gravity, and other outside expectations: tests/physics.rs),
 //! the cheap identity path, and scene validation (output: tests/output.rs; inputs that
 //! used to crash: tests/bad_inputs.rs).
 use tflip::scene::{self, Simulation};
@@ -118,19 +119,6 @@ fn particles_are_conserved_and_stay_in_the_domain_out_of_solids() {
             assert!(!sim.state.solids.is_solid(c), "{method}: particle {x:?} in a solid cell");
         }
         assert!(m.iter().all(|m| m.div_max.is_finite() && m.kinetic_energy.is_finite()));
-    }
-}
-
-#[test]
-fn fluid_at_rest_stays_at_rest_without_gravity() {
-    for method in ["face-edge", "face"] {
-        let mut sim = build(&scene_text(method, "surface_condition = true\ntensor_advection = true", ANISO));
-        let x0 = sim.state.particles.x.clone();
-        let m = run(&mut sim, 20);
-        let moved = sim.state.particles.x.iter().zip(&x0).map(|(a, b)| (0..3).map(|d| (a[d] - b[d]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
-        let vmax = sim.state.particles.v.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
-        assert!(moved <= 1e-12 && vmax <= 1e-12, "{method}: rest drifted by {moved:e} m, |v| {vmax:e}");
-        assert!(m.last().unwrap().kinetic_energy <= 1e-20);
     }
 }
 

@@ -50,6 +50,10 @@ fn figure5_masks() {
 /// cells), printed as "<1e-9" / "<1e-6".
 const NOISE: f64 = 1e-9;
 const NOISE_SUM: f64 = 1e-6;
+/// Below these a divergence before projection is round-off of a divergence-free field (a
+/// block in free fall: ~1e-16 per cell), printed as "<1e-12" / "<1e-10".
+const ROUND_OFF: f64 = 1e-12;
+const ROUND_OFF_SUM: f64 = 1e-10;
 
 fn history(scene_file: &str, steps: usize) -> String {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(scene_file);
@@ -60,12 +64,13 @@ fn history(scene_file: &str, steps: usize) -> String {
     for _ in 0..steps {
         let m = sim.pipeline.step(&mut sim.state).unwrap_or_else(|e| panic!("{scene_file}: {e}"));
         let after = |v: f64, noise: f64| if v < noise { format!("<{noise:.0e}") } else { format!("{v:.3e}") };
+        let before = |v: f64, noise: f64| if v < noise { format!("<{noise:.0e}") } else { sig(v) };
         writeln!(
             out,
             "{:4}  {:>15}  {:>15}  {:>14}  {:>14}  {:3}",
             m.step,
-            sig(m.div_before_max),
-            sig(m.div_before_sum),
+            before(m.div_before_max, ROUND_OFF),
+            before(m.div_before_sum, ROUND_OFF_SUM),
             after(m.div_max, NOISE),
             after(m.div_sum, NOISE_SUM),
             m.solver_iterations

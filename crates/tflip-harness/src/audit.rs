@@ -67,6 +67,36 @@ fn box_asymmetry(method: Method, t: impl Fn(usize) -> Tensor + Copy) -> f64 {
     assemble(method, &OpContext::new(&c, &field)).matrix.asymmetry()
 }
 
+/// The verdict rules, one per quantitative claim, with their thresholds (unit-tested at
+/// and around each threshold below).
+pub mod rules {
+    /// A mask or matrix property that must hold exactly: deviation below round-off, `tol`.
+    pub fn exact(deviation: f64, tol: f64) -> bool {
+        deviation < tol
+    }
+    /// "Unsymmetric": asymmetry well above round-off.
+    pub fn unsymmetric(asymmetry: f64) -> bool {
+        asymmetry > 1e-6
+    }
+    /// "Truncation error O(h⁴)": observed order within 0.3 of 4.
+    pub fn fourth_order(observed: f64) -> bool {
+        (observed - 4.0).abs() < 0.3
+    }
+    /// Figures 26–27: face + edge peak max|div| "of order 1e-10" (at most 1e-8, solver noise)
+    /// and the face method's "of order 1e1" (at least 1e-1).
+    pub fn divergence_orders(face_peak: f64, face_edge_peak: f64) -> bool {
+        face_edge_peak <= 1e-8 && face_peak >= 1e-1
+    }
+    /// "Faster": strictly less time per frame, same run.
+    pub fn faster(candidate_s: f64, other_s: f64) -> bool {
+        candidate_s < other_s
+    }
+    /// Adjoint against central differences: relative disagreement below 1e-5.
+    pub fn agrees(adjoint: f64, finite_difference: f64) -> bool {
+        ((adjoint - finite_difference) / finite_difference).abs() < 1e-5
+    }
+}
+
 /// Check every claim. `history` is the 5.3 comparison run (see [`crate::history`]).
 pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String> {
     let mut out = Vec::new();
@@ -76,7 +106,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let lit = block_mask(Method::FACE_LITERAL, id);
     out.push(Claim {
         claim: "Face method: for T = I the projection is the classical (7-point) one (§3.1.3)",
-        verdict: if dev_norm < 1e-13 { Verdict::HoldsUnderReading("D1") } else { Verdict::DoesNotHold },
+        verdict: if rules::exact(dev_norm, 1e-13) { Verdict::HoldsUnderReading("D1") } else { Verdict::DoesNotHold },
         measured: format!(
             "literal mask centre {:.3} (7-point: −6), i.e. ×{:.3}; normalized ×4: max deviation {dev_norm:.1e}",
             lit[CENTRE],
@@ -86,7 +116,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let dev19 = stencil_deviation(&block_mask(Method::FaceEdge, id), -4.0, 1.0 / 3.0, 1.0 / 6.0);
     out.push(Claim {
         claim: "Face + edge mask for T = I is the 19-point stencil (§4.1.2)",
-        verdict: if dev19 < 1e-13 { Verdict::Holds } else { Verdict::DoesNotHold },
+        verdict: if rules::exact(dev19, 1e-13) { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: format!("max deviation from (−4, 1/3, 1/6, 0) {dev19:.1e}"),
     });
     // 2. Symmetry.
@@ -97,7 +127,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let asym_aligned = box_asymmetry(Method::FaceEdge, diag);
     out.push(Claim {
         claim: "Face + edge matrix is symmetric for axis-aligned tensors (§4.1.4)",
-        verdict: if asym_aligned < 1e-14 { Verdict::HoldsUnderReading("D4") } else { Verdict::DoesNotHold },
+        verdict: if rules::exact(asym_aligned, 1e-14) { Verdict::HoldsUnderReading("D4") } else { Verdict::DoesNotHold },
         measured: format!("asymmetry {asym_aligned:.1e} with varying diagonal tensors, walls, an obstacle and a free surface"),
     });
     let rot = |i: usize| {
@@ -111,7 +141,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let asym_face = box_asymmetry(Method::FACE, diag);
     out.push(Claim {
         claim: "… and unsymmetric with rotated tensors; the face method is unsymmetric even for axis-aligned ones (§4)",
-        verdict: if asym_rot > 1e-6 && asym_face > 1e-6 { Verdict::Holds } else { Verdict::DoesNotHold },
+        verdict: if rules::unsymmetric(asym_rot) && rules::unsymmetric(asym_face) { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: format!("face + edge, rotated: {asym_rot:.2e}; face, axis-aligned: {asym_face:.2e}"),
     });
     // 3. Order of the 19-point stencil.
@@ -120,7 +150,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let (e7, o7) = observed_order(Method::Isotropic, &id, false);
     out.push(Claim {
         claim: "The 19-point stencil has truncation error O(h⁴) (§4.1.1, §4.1.2)",
-        verdict: if (o_plain - 4.0).abs() < 0.3 { Verdict::Holds } else { Verdict::DoesNotHold },
+        verdict: if rules::fourth_order(o_plain) { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: format!(
             "observed order {o_plain:.2} with the plain right-hand side (max error {:.2e} at n = 32; 7-point: order {o7:.2}, {:.2e}); {o_mehr:.2} only with the Mehrstellen right-hand side f + h²/12 Δ_h f",
             e_plain[2], e7[2]
@@ -130,14 +160,14 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let (pf, pfe) = history.peak();
     out.push(Claim {
         claim: "5.3: the maximum of abs(∇·u) is of order 1e-10 for the face + edge method and 1e1 for the face method (Figures 26–27)",
-        verdict: if pfe <= 1e-8 && pf >= 1e-1 { Verdict::Holds } else { Verdict::DoesNotHold },
+        verdict: if rules::divergence_orders(pf, pfe) { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: format!("over {} frames: face + edge peak {pfe:.2e}, face peak {pf:.2e}", history.face.frames),
     });
     // 5. Speed on the same comparison, side by side in this run.
     let (tf, tfe) = (history.face.seconds_per_frame(), history.face_edge.seconds_per_frame());
     out.push(Claim {
         claim: "5.3 / Table 1: the face + edge method is faster than the face method (0.805 vs 1.156 s/frame)",
-        verdict: if tfe < tf { Verdict::Holds } else { Verdict::DoesNotHold },
+        verdict: if rules::faster(tfe, tf) { Verdict::Holds } else { Verdict::DoesNotHold },
         measured: format!("face + edge {tfe:.3} s/frame, face {tf:.3} s/frame (ratio {:.2}), same run", tfe / tf),
     });
     // 6. Particle counts.
@@ -166,7 +196,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
         let (f, df) = p.flux(l3, lu.as_ref()).map_err(|e| e.to_string())?;
         let h = 1e-6 * l3;
         let fd = (p.flux(l3 + h, lu.as_ref()).map_err(|e| e.to_string())?.0 - p.flux(l3 - h, lu.as_ref()).map_err(|e| e.to_string())?.0) / (2.0 * h);
-        agree &= ((df - fd) / fd).abs() < 1e-5;
+        agree &= rules::agrees(df, fd);
         write!(rows, "λ3 = {l3}: F = {f:.5}, dF/dλ3 = {df:.5e} (central diff. {fd:.5e}); ").unwrap();
     }
     out.push(Claim {
@@ -184,4 +214,23 @@ pub fn markdown(claims: &[Claim]) -> String {
         writeln!(s, "| {} | {} | {} | {} |", i + 1, c.claim, c.verdict.text(), c.measured).unwrap();
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rules::*;
+
+    /// Each rule: a value that holds, one that does not, and the threshold itself.
+    #[test]
+    fn verdict_rules_at_and_around_their_thresholds() {
+        assert!(exact(1e-15, 1e-13) && !exact(1e-12, 1e-13) && !exact(1e-13, 1e-13));
+        assert!(unsymmetric(2.1e-2) && !unsymmetric(1e-16) && !unsymmetric(1e-6));
+        assert!(fourth_order(4.004) && !fourth_order(2.005) && fourth_order(3.71) && !fourth_order(3.69) && fourth_order(4.29) && !fourth_order(4.31));
+        // The measured 5.3 peaks (face 18.9, face + edge 4e-11) hold; either side failing does not.
+        assert!(divergence_orders(18.9, 4e-11));
+        assert!(!divergence_orders(18.9, 2e-8) && !divergence_orders(0.05, 4e-11));
+        assert!(divergence_orders(1e-1, 1e-8), "both thresholds are inclusive");
+        assert!(faster(0.109, 0.124) && !faster(0.124, 0.109) && !faster(0.1, 0.1));
+        assert!(agrees(1.0 + 5e-6, 1.0) && !agrees(1.0 + 2e-5, 1.0) && !agrees(-1.0, 1.0));
+    }
 }

@@ -58,3 +58,42 @@ impl History {
         (p(&self.face), p(&self.face_edge))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tflip_sim::StepMetrics;
+
+    fn summary(div: &[f64], spf: usize) -> RunSummary {
+        let metrics = div
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| StepMetrics {
+                step: i as u64 + 1,
+                time: 0.0,
+                particles: 1,
+                fluid_cells: 1,
+                div_before_max: 0.0,
+                div_before_sum: 0.0,
+                div_max: d,
+                div_sum: 2.0 * d,
+                solver_iterations: 0,
+                solver_residual: 0.0,
+                kinetic_energy: 0.0,
+                stage_seconds: vec![],
+            })
+            .collect();
+        RunSummary { scene: "s".into(), frames: div.len() / spf, steps_per_frame: spf, particles_start: 1, metrics, seconds: 1.0, timings: vec![] }
+    }
+
+    /// Frames are the last step of every `steps_per_frame`; the peak is over those only (the
+    /// figures plot per frame), so a spike inside a frame does not count.
+    #[test]
+    fn peaks_are_over_the_frames_last_steps() {
+        let h = History { face: summary(&[9.0, 1.0, 5.0, 2.0, 0.5, 3.0], 2), face_edge: summary(&[1e-11, 4e-11, 2e-12], 1) };
+        assert_eq!(h.peak(), (3.0, 4e-11));
+        assert_eq!(h.face.per_frame().map(|m| m.step).collect::<Vec<_>>(), [2, 4, 6]);
+        let csv = h.csv();
+        assert_eq!(csv.lines().count(), 1 + 3, "header + the shorter run's frames: {csv}");
+    }
+}

@@ -136,3 +136,44 @@ pub fn pareto_series(points: &[SweepPoint]) -> Vec<Series> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(method: Method, t: Option<f64>, dist: f64) -> SweepPoint {
+        SweepPoint {
+            method,
+            solver: SolverKind::SparseLu,
+            tolerance: 1e-8,
+            scale: 1.0,
+            cells: 10,
+            seconds_per_step: t,
+            max_div: 1e-9,
+            pressure_distance: dist,
+            volume_drift: 0.015,
+            iterations: 3.0,
+            error: t.is_none().then(|| "no convergence".to_string()),
+        }
+    }
+
+    /// The Pareto series: one per method, failed configurations left out, exact distances
+    /// floored for the log axis; the table says why a configuration failed.
+    #[test]
+    fn pareto_series_and_table_rows() {
+        let pts = [
+            point(Method::FaceEdge, Some(0.2), 1e-9),
+            point(Method::FACE, Some(0.1), 0.0),
+            point(Method::FaceEdge, None, 0.0),
+            point(Method::FaceEdge, Some(0.4), 1e-12),
+        ];
+        let s = pareto_series(&pts);
+        let names: Vec<&str> = s.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["face", "face-edge"]);
+        assert_eq!(s[0].points, [(0.1, 1e-18)]);
+        assert_eq!(s[1].points, [(0.2, 1e-9), (0.4, 1e-12)]);
+        let md = markdown(&pts, "x.toml", 5);
+        assert!(md.contains("failed: no convergence") && md.contains("+1.50%"), "{md}");
+        assert_eq!(md.lines().filter(|l| l.starts_with("| 1 |")).count(), 4);
+    }
+}

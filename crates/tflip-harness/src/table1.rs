@@ -147,4 +147,20 @@ mod tests {
         assert!(matches!(merge(&[("a".into(), a.clone()), ("again".into(), a)]), Err(e) if e.contains("more than one shard")));
         assert!(merge(&[("x".into(), "[{\"name\": \"nope\", \"frames\": 1, \"particles\": 1, \"seconds_per_frame\": 1.0, \"seconds\": 1.0}]".into())]).is_err());
     }
+
+    /// The derived columns: measured / published and the 600-frame projection from the frames
+    /// run (dam: 0.367 s/frame against 3.67 published is 0.100; 600 × 0.367 s = 0:03:40).
+    #[test]
+    fn derived_columns_are_the_ratio_and_the_600_frame_projection() {
+        let md = markdown(&[row("dam", 0.367)], "test machine");
+        let line = md.lines().find(|l| l.starts_with("| dam")).unwrap();
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        assert_eq!(cells[7], "3.670", "published s/frame: {line}");
+        assert_eq!(cells[8], "0.367", "measured s/frame: {line}");
+        assert_eq!(cells[9], "0.100", "ratio: {line}");
+        assert_eq!(cells[10], "0:36:43", "published total: {line}");
+        assert_eq!(cells[11], "0:03:40", "projected total: {line}");
+        assert_eq!(cells[12], "7", "frames run: {line}");
+        assert!(md.contains("test machine"));
+    }
 }
