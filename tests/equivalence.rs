@@ -1,5 +1,6 @@
-//! Rust against the Python reference (pyref/, an independent formulation through global
-//! sparse D and G matrices), on identical inputs, through the pyo3 bridge.
+//! Rust against the Python reference (pyref/: global sparse D and G matrices, and for
+//! interior masks the thesis's own pulse construction, pyref/tflip_ref/pulses.py), on
+//! identical inputs, through the pyo3 bridge. pyref/README.md says what is independent.
 //!
 //! If Python, NumPy or SciPy are missing these tests fail with the install instructions;
 //! run them through the README's test command (`bash .ci/test-all.sh`).
@@ -126,6 +127,11 @@ fn masks_agree_for_canonical_and_random_blocks() {
                 let py = tflip_pyref::block_mask(tensors, method, h).unwrap_or_else(|e| panic!("{e}"));
                 if let Some(d) = first_difference(&rust, &py, MASK_TOL / (h * h)) {
                     panic!("mask {name}, {method}, h = {h}: {d}");
+                }
+                // The thesis's construction: its printed operators on unit pulses.
+                let pulses = tflip_pyref::pulse_mask(tensors, method, h).unwrap_or_else(|e| panic!("{e}"));
+                if let Some(d) = first_difference(&rust, &pulses, MASK_TOL / (h * h)) {
+                    panic!("mask {name}, {method}, h = {h}, against the pulse construction: {d}");
                 }
             }
         }

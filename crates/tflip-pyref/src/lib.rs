@@ -219,14 +219,25 @@ pub fn project(
     })
 }
 
-/// The reference's mask at the centre of an all-fluid 3x3x3 block (order as `tflip mask`).
+/// The reference's mask at the centre of an all-fluid 3x3x3 block (order as `tflip mask`),
+/// from its sparse assembly.
 pub fn block_mask(tensors: &[Tensor; 27], method: Method, h: f64) -> Result<[f64; 27], PyRefError> {
+    mask_by(tensors, method, h, "block_mask")
+}
+
+/// The same mask by the thesis's own construction (`tflip_ref.pulses`: the printed operators
+/// applied to unit pulses, no code shared with the assembly).
+pub fn pulse_mask(tensors: &[Tensor; 27], method: Method, h: f64) -> Result<[f64; 27], PyRefError> {
+    mask_by(tensors, method, h, "pulse_mask")
+}
+
+fn mask_by(tensors: &[Tensor; 27], method: Method, h: f64, function: &str) -> Result<[f64; 27], PyRefError> {
     Python::attach(|py| {
         let run = || -> PyResult<[f64; 27]> {
             let m = module(py)?;
             let flat: Vec<f64> =
                 tensors.iter().flat_map(|t| { let m = t.matrix(); (0..9).map(move |i| m[(i / 3, i % 3)]) }).collect();
-            let out = m.getattr("block_mask")?.call1((PyArray1::from_vec(py, flat), method.name(), h))?;
+            let out = m.getattr(function)?.call1((PyArray1::from_vec(py, flat), method.name(), h))?;
             let v = f64s(&out)?;
             let mut w = [0.0; 27];
             w.copy_from_slice(&v);
