@@ -232,3 +232,25 @@ fn warm_started_solves_give_the_same_flow_with_fewer_iterations() {
     let worst = pw.x.iter().zip(&pc.x).flat_map(|(a, b)| (0..3).map(move |d| (a[d] - b[d]).abs())).fold(0.0, f64::max);
     assert!(worst < 1e-6, "warm and cold particle positions differ by {worst:e} m");
 }
+
+/// Frames are on the 1/fps clock (S6, §5.1 "30 quadros por segundo"): frame n is written
+/// after the first step whose end time reaches n/30, so 600 frames are 20 s whatever Δt.
+#[test]
+fn frames_are_written_on_the_output_clock() {
+    let scene_with = |dt: &str| scene::parse(&scene_text("face-edge", "", "").replace("dt = 0.01", &format!("dt = {dt}")), "clock.toml").unwrap();
+    let s = scene_with("0.01");
+    let steps: Vec<u64> = (1..=6).map(|n| s.frame_step(n)).collect();
+    assert_eq!(steps, [4, 7, 10, 14, 17, 20], "Δt = 0.01 s: frames of 4, 3, 3 steps");
+    assert_eq!(s.frame_step(600), 2000, "600 frames are 20 s");
+    for dt in ["0.01", "0.005", "0.0035", "0.001", "0.03"] {
+        let s = scene_with(dt);
+        for n in 1..=700 {
+            let k = s.frame_step(n);
+            let t = |step: u64| step as f64 * s.dt;
+            assert!(t(k) >= n as f64 / 30.0 - 1e-12 && t(k - 1) < n as f64 / 30.0 - 1e-12, "Δt {dt}, frame {n}: step {k} (t = {})", t(k));
+        }
+    }
+    // A step longer than the frame interval: every frame still gets its own step.
+    let s = scene_with("0.05");
+    assert_eq!((1..=4).map(|n| s.frame_step(n)).collect::<Vec<_>>(), [1, 2, 3, 4]);
+}

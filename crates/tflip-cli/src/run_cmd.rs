@@ -229,12 +229,13 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     };
 
     eprintln!(
-        "tflip run: {} — grid {:?}, {} particles, method {}, dt {} s, {} steps/frame, frames {}..={} → {}",
+        "tflip run: {} — grid {:?}, {} particles, method {}, dt {} s, frames every 1/{} s (up to {} steps), frames {}..={} → {}",
         scene.name,
         scene.size,
         state.particles.len(),
         scene.method,
         scene.dt,
+        scene.fps,
         spf,
         start + 1,
         frames,
@@ -264,7 +265,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     let mut frames_written = 0u64;
     let mut checkpoint_bytes = 0u64;
     for frame in start + 1..=frames {
-        for _ in 0..spf {
+        while state.step < scene.frame_step(frame) {
             let m = pipeline.step(&mut state).map_err(|e| format!("{}: {e}", scene.file))?;
             particle_steps += m.particles as u64;
             csv.row(&m);
@@ -296,7 +297,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     bar.finish_and_clear();
     let total = t0.elapsed().as_secs_f64();
     let ran = frames - start;
-    let steps = (ran * spf) as f64;
+    let steps = (scene.frame_step(frames) - scene.frame_step(start)) as f64;
     eprintln!("\nwhere the time went ({} steps, {total:.2} s, {:.3} s/frame; setup {build_s:.2} s):", steps, total / ran as f64);
     eprintln!("{:<16} {:>8} {:>10} {:>10} {:>7}", "stage", "calls", "total s", "s/step", "share");
     let staged: f64 = pipeline.timings().iter().map(|t| t.seconds).sum();

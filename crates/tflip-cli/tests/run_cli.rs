@@ -18,7 +18,7 @@ fn run_writes_frames_index_and_metrics() {
     }
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines.len(), 1 + 2 * 3, "header + 2 frames × 3 steps");
+    assert_eq!(lines.len(), 1 + 7, "header + 2 frames on the 1/30 s clock at Δt = 0.01 (4 + 3 steps)");
     assert!(lines[0].starts_with("step,time_s,particles,fluid_cells,div_before_max,div_before_sum,div_max"));
     assert!(lines[0].contains("t_projection_s"));
     assert!(lines[1].starts_with("1,0.010000,32000,1600,"), "{}", lines[1]);

@@ -83,10 +83,11 @@ mod tests {
                 stage_seconds: vec![],
             })
             .collect();
-        RunSummary { scene: "s".into(), frames: div.len() / spf, steps_per_frame: spf, particles_start: 1, metrics, seconds: 1.0, timings: vec![] }
+        let frame_ends = (1..=div.len() / spf).map(|f| f * spf).collect();
+        RunSummary { scene: "s".into(), frames: div.len() / spf, frame_ends, particles_start: 1, metrics, seconds: 1.0, timings: vec![] }
     }
 
-    /// Frames are the last step of every `steps_per_frame`; the peak is over those only (the
+    /// Frames are the last step of each frame; the peak is over those only (the
     /// figures plot per frame), so a spike inside a frame does not count.
     #[test]
     fn peaks_are_over_the_frames_last_steps() {

@@ -7,7 +7,8 @@ use tflip_sim::{SimError, StageTiming, StepMetrics};
 pub struct RunSummary {
     pub scene: String,
     pub frames: usize,
-    pub steps_per_frame: usize,
+    /// Steps completed at the end of each frame (frames are on the 1/fps clock).
+    pub frame_ends: Vec<usize>,
     pub particles_start: usize,
     /// Per step.
     pub metrics: Vec<StepMetrics>,
@@ -22,28 +23,29 @@ impl RunSummary {
     }
     /// The last step of each frame.
     pub fn per_frame(&self) -> impl Iterator<Item = &StepMetrics> {
-        self.metrics.iter().skip(self.steps_per_frame - 1).step_by(self.steps_per_frame)
+        self.frame_ends.iter().map(|&n| &self.metrics[n - 1])
     }
 }
 
 /// Run `frames` frames of `scene`; `progress(frame)` is called after each frame.
 pub fn run(scene: Scene, frames: usize, mut progress: impl FnMut(usize)) -> Result<RunSummary, SimError> {
-    let spf = scene.steps_per_frame();
     let name = scene.name.clone();
-    let Simulation { mut state, mut pipeline, .. } = tflip_scene::build(scene);
+    let Simulation { scene, mut state, mut pipeline } = tflip_scene::build(scene);
     let particles_start = state.particles.len();
-    let mut metrics = Vec::with_capacity(frames * spf);
+    let mut metrics = Vec::with_capacity(scene.frame_step(frames) as usize);
+    let mut frame_ends = Vec::with_capacity(frames);
     let t0 = Instant::now();
     for f in 1..=frames {
-        for _ in 0..spf {
+        while state.step < scene.frame_step(f) {
             metrics.push(pipeline.step(&mut state)?);
         }
+        frame_ends.push(metrics.len());
         progress(f);
     }
     Ok(RunSummary {
         scene: name,
         frames,
-        steps_per_frame: spf,
+        frame_ends,
         particles_start,
         metrics,
         seconds: t0.elapsed().as_secs_f64(),

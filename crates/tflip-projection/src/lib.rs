@@ -16,5 +16,5 @@ pub use backend::{
     ProjectionBackend, ProjectionError, ProjectionMethod, ProjectionReport, ProjectionSettings, StencilProjection,
     Timings,
 };
-pub use stats::{divergence_field, neumann_to_solid, solids_at_rest, DivergenceStats};
+pub use stats::{divergence_field, neumann_to_solid, DivergenceStats, SolidRest};
 pub use tflip_ops::Method;

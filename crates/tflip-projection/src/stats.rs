@@ -44,20 +44,94 @@ pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelo
 
 /// The simulator's static solids (METHOD.md: "solid faces and edges are static"): every
 /// Neumann component, and every component with a solid incident cell and no fluid one (inside
-/// a wall, or on a solid's face towards air), is set to the solid velocity 0, within one cell
-/// of the fluid — everything P2G writes and G2P reads around it (docs/deviations.md S11).
-/// Without the second part, gravity accumulates in the samples inside walls and G2P hands it
-/// to the particles next to them: a column of water at rest does not stay at rest.
-pub fn solids_at_rest(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
-    visit_components(method, ctx, vel, 1, |st, u, (point, _)| {
-        let in_solid = || {
-            let (cells, n) = point.incident();
-            cells[..n].iter().any(|&c| ctx.classes.get(c) == CellClass::Solid)
-        };
-        if st == ComponentStatus::Neumann || (st == ComponentStatus::Inactive && in_solid()) {
-            *u = 0.0;
+/// a wall, or on a solid's face towards air), is set to the solid velocity 0
+/// (docs/deviations.md S11). Without the second part, gravity accumulates in the samples
+/// inside walls and G2P hands it to the particles next to them: a column of water at rest
+/// does not stay at rest. The samples with a solid incident cell are found once (solids are
+/// static); each step only their status is evaluated.
+/// The static solids with every other cell fluid (to ask a point's Neumann status).
+struct SolidsAndFluid<'a>(&'a tflip_grid::CellClasses, nalgebra::Matrix3<f64>);
+impl tflip_ops::CellView for SolidsAndFluid<'_> {
+    fn h(&self) -> f64 {
+        self.0.dims.h
+    }
+    fn class(&self, c: tflip_grid::Cell) -> CellClass {
+        match self.0.get(c) {
+            CellClass::Solid => CellClass::Solid,
+            _ => CellClass::Fluid,
         }
-    });
+    }
+    fn tensor(&self, _: tflip_grid::Cell) -> &nalgebra::Matrix3<f64> {
+        &self.1 // the status reads no tensor
+    }
+}
+
+pub struct SolidRest {
+    /// Per stored component: the samples with a solid incident cell.
+    samples: Vec<(Storage, Vec<SolidSample>)>,
+}
+
+/// A sample with a solid incident cell: its index, its non-solid incident cells (at most 3)
+/// and whether it is Neumann once fluid touches it (a static property of the solids).
+struct SolidSample {
+    idx: usize,
+    open: [usize; 3],
+    n_open: u8,
+    neumann: bool,
+}
+
+impl SolidRest {
+    pub fn new(method: Method, solids: &tflip_grid::CellClasses, with_edges: bool) -> Self {
+        let dims = solids.dims;
+        let samples = velocity_components(&dims, method.uses_edges() && with_edges)
+            .into_iter()
+            .map(|c| {
+                let full = [0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]];
+                let list = c
+                    .lattice
+                    .samples_in(full)
+                    .filter_map(|(idx, at)| {
+                        let p = match c.storage {
+                            Storage::Face(axis) => Point::Face { axis, at },
+                            Storage::Edge { along, .. } => Point::Edge { along, at },
+                        };
+                        let (cells, n) = p.incident();
+                        let solid = |x: &tflip_grid::Cell| solids.get(*x) == CellClass::Solid;
+                        if !cells[..n].iter().any(solid) {
+                            return None;
+                        }
+                        let mut open = [0; 3];
+                        let mut n_open = 0;
+                        for x in cells[..n].iter().filter(|x| !solid(x)) {
+                            open[n_open] = dims.index(*x);
+                            n_open += 1;
+                        }
+                        // The status the projection gives it once fluid touches it (Neumann
+                        // depends on the solids only): every non-solid cell seen as fluid.
+                        let neumann = n_open > 0 && p.status(&SolidsAndFluid(solids, nalgebra::Matrix3::identity()), c.comp) == ComponentStatus::Neumann;
+                        Some(SolidSample { idx, open, n_open: n_open as u8, neumann })
+                    })
+                    .collect();
+                (c.storage, list)
+            })
+            .collect();
+        SolidRest { samples }
+    }
+
+    /// Put the solids at rest in `vel` for the current classes.
+    pub fn apply(&self, ctx: &OpContext, vel: &mut StaggeredVelocity) {
+        let classes = &ctx.classes.classes;
+        for (storage, list) in &self.samples {
+            let values = vel.component_mut(*storage);
+            for s in list {
+                let fluid = s.open[..s.n_open as usize].iter().any(|&i| classes[i] == CellClass::Fluid);
+                // Inactive (no fluid) or Neumann: the solid's velocity. Free edges keep theirs.
+                if !fluid || s.neumann {
+                    values[s.idx] = 0.0;
+                }
+            }
+        }
+    }
 }
 
 /// Visit every stored component that can touch a fluid cell (inside the fluid cells'
@@ -69,19 +143,7 @@ pub(crate) fn for_each_component(
     vel: &mut StaggeredVelocity,
     f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
 ) {
-    visit_components(method, ctx, vel, 0, f)
-}
-
-/// [`for_each_component`] over the fluid's bounding box widened by `margin` cells.
-fn visit_components(
-    method: Method,
-    ctx: &OpContext,
-    vel: &mut StaggeredVelocity,
-    margin: i64,
-    f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
-) {
     let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return };
-    let (lo, hi) = (lo.map(|v| v - margin), hi.map(|v| v + margin));
     let dims = ctx.dims;
     for c in velocity_components(&dims, method.uses_edges() && vel.edges.is_some()) {
         let Some([bx, by, bz]) = c.lattice.touching(lo, hi) else { continue };

@@ -89,7 +89,8 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     stages.push(Box::new(SortParticles));
     stages.push(Box::new(ParticlesToGrid));
     stages.push(Box::new(Classify));
-    stages.push(Box::new(SaveGrid(method)));
+    let solid_rest = || tflip_projection::SolidRest::new(method, &state.solids, method.uses_edges());
+    stages.push(Box::new(SaveGrid(solid_rest())));
     if let Some(g) = scene.gravity {
         stages.push(Box::new(Gravity(g)));
     }
@@ -111,6 +112,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     }
     stages.push(Box::new(Project {
         backend: ProjectionMethod::from(method).backend(),
+        solid_rest: solid_rest(),
         solver,
         warm_start: scene.warm_start,
     }));

@@ -244,16 +244,24 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Steps per output frame: `round(1 / (fps dt))`, at least 1 (docs/deviations.md S6).
+    /// Frames are on the output clock (docs/deviations.md S6): frame `n` is written after the
+    /// first step whose end time reaches `n / fps`, i.e. after step `⌈n / (fps Δt)⌉` (at
+    /// least `n`, so every frame has a step when Δt exceeds the frame interval).
+    pub fn frame_step(&self, n: usize) -> u64 {
+        let exact = n as f64 / (self.fps * self.dt);
+        // A relative slack of 1e-9 absorbs the rounding of n / (fps Δt) (3 / 0.3 = 10.000…02).
+        ((exact * (1.0 - 1e-9)).ceil() as u64).max(n as u64)
+    }
+    /// The most steps any frame takes: `⌈1 / (fps Δt)⌉`, at least 1.
     pub fn steps_per_frame(&self) -> usize {
-        ((1.0 / (self.fps * self.dt)).round() as usize).max(1)
+        ((1.0 / (self.fps * self.dt) * (1.0 - 1e-9)).ceil() as usize).max(1)
     }
     /// What a run of `frames` frames needs (overflow-safe; nothing is allocated).
     pub fn resources(&self, frames: usize) -> Resources {
         let cells = self.size.iter().map(|&v| v as u128).product::<u128>();
         let ppc = self.particles_per_cell as u128;
         let blocks: u128 = self.blocks.iter().map(|b| (0..3).map(|d| (b.max[d] - b.min[d]).max(0) as u128).product::<u128>() * ppc).sum();
-        let steps = frames as u128 * self.steps_per_frame() as u128;
+        let steps = (frames as f64 / (self.fps * self.dt)).ceil().max(frames as f64).min(1e30) as u128;
         let t_run = steps as f64 * self.dt;
         let emitted: f64 = self.emitters.iter().map(|e| ((e.end.min(t_run) - e.start).max(0.0) * e.rate).ceil() + 1.0).sum();
         let emitted = if emitted.is_finite() && emitted < 1e30 { emitted as u128 } else { u128::MAX / 4 };
@@ -276,7 +284,7 @@ impl Scene {
         if r.steps > limits::TOTAL_STEPS {
             return Err(v.err(
                 "time.frames",
-                format!("{frames} frames of {} steps are {} steps; expected at most {}", self.steps_per_frame(), r.steps, limits::TOTAL_STEPS),
+                format!("{frames} frames of up to {} steps are {} steps; expected at most {}", self.steps_per_frame(), r.steps, limits::TOTAL_STEPS),
             ));
         }
         let limit = memory_limit();

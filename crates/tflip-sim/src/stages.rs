@@ -8,7 +8,7 @@ use crate::pipeline::{SimError, SimState, Stage};
 use crate::surface::{self, EtaOtherwise};
 use crate::transfer::{grid_to_particles, particles_to_grid};
 use tflip_linsolve::LinearSolver;
-use tflip_ops::{Method, OpContext};
+use tflip_ops::OpContext;
 use tflip_projection::{ProjectionBackend, ProjectionSettings};
 
 /// Step 1: insert particles from emitters.
@@ -71,15 +71,15 @@ impl Stage for Classify {
 }
 
 /// Step 4: keep a copy of the grid velocities for FLIP.
-pub struct SaveGrid(pub Method);
+pub struct SaveGrid(pub tflip_projection::SolidRest);
 impl Stage for SaveGrid {
     fn name(&self) -> &'static str {
         "save-grid"
     }
-    /// Solids to rest first ([`tflip_projection::solids_at_rest`]), so the FLIP difference
+    /// Solids to rest first ([`tflip_projection::SolidRest`]), so the FLIP difference
     /// `u_new − u_saved` is 0 in them, not minus what P2G spread into the walls.
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        tflip_projection::solids_at_rest(self.0, &OpContext::new(&s.classes, &s.tensors), &mut s.vel);
+        self.0.apply(&OpContext::new(&s.classes, &s.tensors), &mut s.vel);
         s.saved.clone_from(&s.vel);
         Ok(())
     }
@@ -166,10 +166,11 @@ impl Stage for TensorSurface {
 
 /// Steps 6–8: assemble, solve, project. With `warm_start` each pressure solve starts from
 /// the previous step's pressure. Afterwards the solids are put back at rest
-/// ([`tflip_projection::solids_at_rest`]: the forces also accelerated the samples inside
+/// ([`tflip_projection::SolidRest`]: the forces also accelerated the samples inside
 /// them, which the projection leaves alone).
 pub struct Project {
     pub backend: Box<dyn ProjectionBackend>,
+    pub solid_rest: tflip_projection::SolidRest,
     pub solver: Box<dyn LinearSolver>,
     pub warm_start: bool,
 }
@@ -184,7 +185,7 @@ impl Stage for Project {
             .backend
             .project_from(&s.classes, &s.tensors, &mut s.vel, settings, self.solver.as_ref(), guess)
             .map_err(|e| SimError::Projection { step: s.step, message: e.to_string() })?;
-        tflip_projection::solids_at_rest(self.backend.method(), &OpContext::new(&s.classes, &s.tensors), &mut s.vel);
+        self.solid_rest.apply(&OpContext::new(&s.classes, &s.tensors), &mut s.vel);
         s.projection = Some(r);
         Ok(())
     }
