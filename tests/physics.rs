@@ -168,11 +168,12 @@ fn mean_velocity(sim: &Simulation) -> [f64; 3] {
 /// Forces on a free body: gravity gives every particle g t (free fall, 10 steps); the radial
 /// force of §5.2.1 on a blob far from its centre gives the body `strength · Δt` towards the
 /// centre (the mean of the unit vectors over the blob, computed here from the particle
-/// positions). The push of §5.1.4 as read in S4 (F / (ρ h³) on the top face of every fluid
-/// cell under an empty one) should give the body the impulse `N_top F Δt` a step (the
-/// projection of a free body adds no net force: p = 0 all around it); **finding**: it gives
-/// 24.5 % of it, every step (the pushed faces are surface samples, which the particles read at
-/// half weight and the projection spreads) — docs/deviations.md S4, issue 10 item 4.
+/// positions). The push of §5.1.4 (S4: a pressure F / h² held in the empty cells above the
+/// body's top surface) gives the grid exactly the impulse `N_top F Δt` (asserted on the face
+/// velocities of the isotropic method, whose z-faces are the only z samples); **finding**:
+/// the particles receive 70 % of it per step (the impulse concentrates at the surface faces,
+/// which the particles read at partial weight — the first-order surface of S13). The earlier
+/// reading, an acceleration on the top faces, gave them 24.5 %.
 #[test]
 fn gravity_the_radial_force_and_the_push_give_the_body_the_stated_accelerations() {
     let dt = 0.01;
@@ -205,15 +206,22 @@ fn gravity_the_radial_force_and_the_push_give_the_body_the_stated_accelerations(
     assert!(err < 0.01 * strength * dt, "radial: body velocity {got:?} vs {want:?}");
     // The push: 64 top faces of an 8 × 8 top layer, 512 fluid cells.
     let force = 100.0;
+    let (rho, h) = (1000.0, 0.5);
+    // Grid impulse after the projection (before G2P), isotropic method: Σ z-face Δu ρ h³.
+    let mut sim = build(&blob(&format!("top_push = {force}")).replace("face-edge", "isotropic"));
+    sim.pipeline.run_until(&mut sim.state, "g2p").unwrap();
+    let grid: f64 = sim.state.vel.faces.face_u[2].iter().sum::<f64>() * rho * h * h * h;
+    let stated = -64.0 * force * dt;
+    assert!((grid / stated - 1.0).abs() < 1e-9, "push: grid impulse {grid} N s, stated {stated}");
     let mut sim = build(&blob(&format!("top_push = {force}")));
     sim.pipeline.step(&mut sim.state).unwrap();
-    let (rho, h) = (1000.0, 0.5);
-    let want = -(64.0 / 512.0) * force / (rho * h * h * h) * dt;
+    let want = stated / (512.0 * rho * h * h * h);
     let got = mean_velocity(&sim);
-    eprintln!("push: body v_z {:.6e}, stated {want:.6e} ({:.1} % of it)", got[2], 100.0 * got[2] / want);
+    eprintln!("push: grid impulse {grid:.6e} N s (stated {stated:.6e}); body v_z {:.6e}, stated {want:.6e} ({:.1} % of it)", got[2], 100.0 * got[2] / want);
     let ratio = got[2] / want;
-    assert!((0.2..0.3).contains(&ratio), "push: the body gets {:.1} % of the stated impulse (the finding says 24.5 %): update S4", 100.0 * ratio);
-    assert!(got[0].abs() < 1e-3 * want.abs() && got[1].abs() < 1e-3 * want.abs(), "push: sideways {got:?}");
+    assert!((0.6..0.8).contains(&ratio), "push: the particles get {:.1} % of the stated impulse (the finding says 70 %): update S4", 100.0 * ratio);
+    // Sideways: the seeding jitter makes the surface rough at 0.3 % of the push.
+    assert!(got[0].abs() < 1e-2 * want.abs() && got[1].abs() < 1e-2 * want.abs(), "push: sideways {got:?}");
 }
 
 /// Emitters insert ⌊rate (t − start)⌋ particles by time t (while active, never inside a
@@ -437,4 +445,26 @@ fn scaled_scenes_scale_their_geometry() {
     assert_eq!(e.emitters[0].rate, c.emitters[0].rate / 8.0);
     let r = scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/projection_planar.toml"))).unwrap();
     assert_eq!(r.scaled(2.0).radial.unwrap().centre, r.radial.clone().unwrap().centre.map(|v| 2.0 * v));
+}
+
+/// The push acts on the body only: the empty cells above the top surface of the largest
+/// connected fluid region get F / h²; a droplet, and the cells under the body, get nothing.
+#[test]
+fn the_push_pressure_sits_on_the_top_of_the_body_only() {
+    use tflip::grid::{CellClasses, GridDims};
+    let dims = GridDims::new([10, 10, 10], 0.5);
+    let mut c = CellClasses::filled(dims, CellClass::Empty);
+    for k in 2..5 {
+        for j in 2..6 {
+            for i in 2..6 {
+                c.set([i, j, k], CellClass::Fluid);
+            }
+        }
+    }
+    c.set([8, 8, 8], CellClass::Fluid); // a droplet
+    let p = tflip::sim::forces::top_pressure(&c, 100.0);
+    for cell in dims.cells() {
+        let want = if (2..6).contains(&cell[0]) && (2..6).contains(&cell[1]) && cell[2] == 5 { 100.0 / 0.25 } else { 0.0 };
+        assert_eq!(p[dims.index(cell)], want, "{cell:?}");
+    }
 }

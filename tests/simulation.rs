@@ -130,7 +130,7 @@ fn pipeline_lists_exactly_the_enabled_stages() {
     let sim = build(&scene_text("face", "gravity = [0.0, 0.0, -10.0]\nsurface_condition = true\ntensor_advection = true\ntop_push = 100.0\nradial = { centre = [7.0, 6.0, 6.0], strength = 10.0 }", ""));
     assert_eq!(
         sim.pipeline.stage_names(),
-        ["sort", "p2g", "classify", "save-grid", "gravity", "radial-force", "top-push", "surface-eta", "projection", "g2p", "advect-tensor"]
+        ["sort", "p2g", "classify", "save-grid", "gravity", "radial-force", "surface-eta", "top-push", "projection", "g2p", "advect-tensor"]
     );
 }
 

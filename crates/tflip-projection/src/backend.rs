@@ -169,6 +169,26 @@ impl StencilProjection {
         });
     }
 
+    /// Subtract `∇_T p̃` of a pressure held in *empty* cells (a Dirichlet value p̃ = Δt p / ρ
+    /// there; fluid cells count as 0) on every free component. Before a projection this is
+    /// the non-homogeneous Dirichlet condition: the solve then finds the fluid pressure with
+    /// `p = p_D` in those empty cells (the update is linear in p), through the same T-gradient
+    /// the update uses.
+    pub fn apply_boundary_pressure(&self, ctx: &OpContext, p_tilde_empty: &[f64], vel: &mut StaggeredVelocity) {
+        let dims = ctx.dims;
+        let p_at = |c: tflip_grid::Cell| match dims.try_index(c) {
+            Some(i) if ctx.classes.classes[i] == CellClass::Empty => p_tilde_empty[i],
+            _ => 0.0,
+        };
+        for_each_component(self.method, ctx, vel, |st, u, (point, comp)| {
+            if st == ComponentStatus::Free {
+                let mut g = 0.0;
+                t_gradient_each(self.method, ctx, &point, comp, &mut |c, w| g += w * p_at(c));
+                *u -= g;
+            }
+        });
+    }
+
     /// Assemble only (for inspection and benchmarks).
     pub fn system(&self, ctx: &OpContext) -> TPoissonSystem {
         assemble(self.method, ctx)

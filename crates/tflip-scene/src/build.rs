@@ -97,9 +97,6 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     if let Some(r) = &scene.radial {
         stages.push(Box::new(Radial { centre: r.centre.map(|v| v * scene.h), strength: r.strength }));
     }
-    if let Some(f) = scene.top_push {
-        stages.push(Box::new(TopPush(f)));
-    }
     if emitters.iter().any(|e| e.acceleration != [0.0; 3]) {
         stages.push(Box::new(EmitterPush(emitters)));
     }
@@ -109,6 +106,9 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
             // Eq. 4.14, the chapter-4 rule, for every chapter-4 style method.
             _ => stages.push(Box::new(TensorSurface)),
         }
+    }
+    if let Some(force) = scene.top_push {
+        stages.push(Box::new(TopPush { force, projection: tflip_projection::StencilProjection { method } }));
     }
     stages.push(Box::new(Project {
         backend: ProjectionMethod::from(method).backend(),

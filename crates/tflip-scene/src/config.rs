@@ -108,7 +108,8 @@ pub struct EffectsSection {
     #[serde(default)]
     pub tensor_advection: bool,
     pub radial: Option<RadialSection>,
-    /// Force per face on the top fluid cells, N (§5.1.4).
+    /// Push on the top surface of the body, newtons per face: a pressure F / h² above it
+    /// (§5.1.4, docs/deviations.md S4).
     pub top_push: Option<f64>,
 }
 

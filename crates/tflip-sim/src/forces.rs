@@ -33,18 +33,54 @@ pub fn radial(vel: &mut StaggeredVelocity, dt: f64, centre: [f64; 3], strength: 
     });
 }
 
-/// The push of §5.1.4: a force `force` (N) per face on the top face of every fluid cell
-/// whose upper neighbour is empty, i.e. an acceleration `force / (ρ h³)` downwards on that
-/// face (docs/deviations.md S4). Only faces are pushed; edge velocities follow through the
-/// projection.
-pub fn top_push(vel: &mut StaggeredVelocity, classes: &CellClasses, dt: f64, force: f64, rho: f64) {
+/// The push of §5.1.4, "uma pressão de 100 N/face imposta nas células superiores", as a
+/// pressure (docs/deviations.md S4): `force / h²` pascals held, as a Dirichlet value, in the
+/// empty cells right above the top surface of the body — the largest 6-connected group of
+/// fluid cells (lowest cell index first on a tie); droplets, streams and puddles apart from it
+/// are not pushed. Returns the pressure per cell (Pa; 0 elsewhere).
+pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     let dims = classes.dims;
-    let acc = force / (rho * dims.h.powi(3));
-    for c in dims.cells() {
-        let up = [c[0], c[1], c[2] + 1];
-        if classes.get(c) == CellClass::Fluid && classes.get(up) == CellClass::Empty {
-            let idx = vel.faces.index(Axis::Z, up).expect("top face inside the grid");
-            vel.faces.face_u[2][idx] -= dt * acc;
+    let n = dims.num_cells();
+    let mut label = vec![u32::MAX; n];
+    let (mut best, mut best_size, mut next) = (u32::MAX, 0usize, 0u32);
+    let mut stack = Vec::new();
+    for start in 0..n {
+        if classes.classes[start] != CellClass::Fluid || label[start] != u32::MAX {
+            continue;
+        }
+        let mut size = 0;
+        label[start] = next;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            size += 1;
+            let c = dims.cell(i);
+            for a in Axis::ALL {
+                for s in [-1, 1] {
+                    let mut d = c;
+                    d[a.index()] += s;
+                    if let Some(j) = dims.try_index(d) {
+                        if classes.classes[j] == CellClass::Fluid && label[j] == u32::MAX {
+                            label[j] = next;
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+        }
+        if size > best_size {
+            (best, best_size) = (next, size);
+        }
+        next += 1;
+    }
+    let p = force / (dims.h * dims.h);
+    let mut out = vec![0.0; n];
+    for i in (0..n).filter(|&i| label[i] == best) {
+        let c = dims.cell(i);
+        if let Some(j) = dims.try_index([c[0], c[1], c[2] + 1]) {
+            if classes.classes[j] == CellClass::Empty {
+                out[j] = p;
+            }
         }
     }
+    out
 }

@@ -112,14 +112,22 @@ impl Stage for Radial {
     }
 }
 
-/// Step 5: push on the top fluid cells (§5.1.4), newtons per face.
-pub struct TopPush(pub f64);
+/// The push on the top of the body (§5.1.4, newtons per face) as a pressure boundary
+/// condition: just before the projection (after the surface condition, as the solve's own
+/// Dirichlet values would be), the T-gradient of `force / h²` held in the empty cells above
+/// the body's top surface is subtracted ([`forces::top_pressure`]).
+pub struct TopPush {
+    pub force: f64,
+    pub projection: tflip_projection::StencilProjection,
+}
 impl Stage for TopPush {
     fn name(&self) -> &'static str {
         "top-push"
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        forces::top_push(&mut s.vel, &s.classes, s.dt, self.0, s.rho);
+        let scale = s.dt / s.rho;
+        let p: Vec<f64> = forces::top_pressure(&s.classes, self.force).into_iter().map(|v| v * scale).collect();
+        self.projection.apply_boundary_pressure(&OpContext::new(&s.classes, &s.tensors), &p, &mut s.vel);
         Ok(())
     }
 }
