@@ -254,3 +254,19 @@ fn frames_are_written_on_the_output_clock() {
     let s = scene_with("0.05");
     assert_eq!((1..=4).map(|n| s.frame_step(n)).collect::<Vec<_>>(), [1, 2, 3, 4]);
 }
+
+/// 5.2.2 puts "4 dessas camadas de tensores lineares no fundo do domínio", and in 5.2.3 the
+/// fluid touches "o chão do domínio enquanto ainda está sob influência do campo linear": the
+/// 30³ scenes' linear fields are the 4 layers k = 0..=3 on the floor (S7).
+#[test]
+fn published_fields_lie_on_the_floor() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
+    for name in ["parameters_a", "parameters_b", "parameters_c", "parameters_d", "discontinuous", "comparison_face", "comparison_face_edge"] {
+        let s = scene::load(&std::path::Path::new(dir).join(format!("{name}.toml"))).unwrap();
+        let f = scene::build_tensor_field(&s);
+        let layers: Vec<i64> = (0..s.size[2] as i64)
+            .filter(|&k| (0..s.size[0] as i64).any(|i| (0..s.size[1] as i64).any(|j| f.tensors[f.dims.index([i, j, k])] != tflip::grid::Tensor::IDENTITY)))
+            .collect();
+        assert_eq!(layers, [0, 1, 2, 3], "{name}: anisotropic layers");
+    }
+}
