@@ -131,3 +131,13 @@ fn a_run_length_override_is_checked() {
     let e = s.check_run(usize::MAX).unwrap_err();
     assert_eq!(e.key, "time.frames", "{e}");
 }
+
+#[test]
+fn the_tensor_advection_reading_is_checked() {
+    let t = BASE.replace("gravity = [0.0, 0.0, -10.0]", "gravity = [0.0, 0.0, -10.0]\ntensor_advection_reading = \"acceleration\"");
+    refused("reading without advection", &t, "effects.tensor_advection_reading", "only meaningful with effects.tensor_advection = true");
+    let t = BASE.replace("gravity = [0.0, 0.0, -10.0]", "gravity = [0.0, 0.0, -10.0]\ntensor_advection = true\ntensor_advection_reading = \"force\"");
+    refused("unknown reading", &t, "effects.tensor_advection_reading", "expected \"path\" or \"acceleration\"");
+    let t = BASE.replace("gravity = [0.0, 0.0, -10.0]", "gravity = [0.0, 0.0, -10.0]\ntensor_advection = true\ntensor_advection_reading = \"acceleration\"");
+    assert!(scene::parse(&t, "ok.toml").is_ok());
+}

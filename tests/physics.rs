@@ -468,3 +468,40 @@ fn the_push_pressure_sits_on_the_top_of_the_body_only() {
         assert_eq!(p[dims.index(cell)], want, "{cell:?}");
     }
 }
+
+/// The two readings of the tensor advection (S16) on a free-falling blob in a uniform
+/// isotropic gain λ = 2 (far from the walls, so T̂ = 2 I at every stage point): as printed
+/// the velocity is g t exactly (the deflection bends only the path); as an acceleration the
+/// velocity follows v ← (v + g Δt)(1 + (λ − 1) Δt) each step (gravity on the grid, then the
+/// RK3-weighted deflection of the uniform stage velocities) — exactly for particles whose
+/// stage points see only fluid samples; next to the surface the stage velocities read the
+/// empty side's samples, which carry gravity but not the particles' own velocity (no
+/// extrapolation), so there the gain is smaller (printed).
+#[test]
+fn tensor_advection_readings_on_a_uniform_gain() {
+    let (g, dt, lambda) = (-9.81, 0.01, 2.0);
+    let gain = "[[tensors]]\nkind = \"uniform\"\ntensor = { isotropic = 2.0 }";
+    for (reading, accelerate) in [("path", false), ("acceleration", true)] {
+        let text = blob(&format!("gravity = [0.0, 0.0, {g}]\ntensor_advection = true\ntensor_advection_reading = \"{reading}\"\n{gain}"));
+        let mut sim = build(&text);
+        let mut want = 0.0;
+        let h = 0.5;
+        let inner = |x: &[f64; 3]| x.iter().all(|v| (10.0 * h..14.0 * h).contains(v));
+        for step in 1..=10 {
+            sim.pipeline.step(&mut sim.state).unwrap();
+            want = if accelerate { (want + g * dt) * (1.0 + (lambda - 1.0) * dt) } else { want + g * dt };
+            let p = &sim.state.particles;
+            let interior = p.x.iter().zip(&p.v).filter(|(x, _)| inner(x)).map(|(_, v)| (v[2] - want).abs()).fold(0.0, f64::max);
+            let all = p.v.iter().map(|v| (v[2] - want).abs()).fold(0.0, f64::max);
+            // Exact after one step; later the surface's smaller gain reaches the interior
+            // through P2G and the pressure (1e-6 of the velocity after 10 steps).
+            let tol = if step == 1 { 1e-12 } else { 1e-5 };
+            assert!(interior <= tol * want.abs(), "{reading}, step {step}: interior particles off the expected velocity by {interior:e}");
+            if step == 10 {
+                eprintln!("{reading}: v_z expected {want:.6} m/s after 10 steps; interior particles off by {interior:.1e}, all by {all:.1e}");
+            }
+        }
+        let p = &sim.state.particles;
+        assert!(p.x.iter().filter(|x| inner(x)).count() > 100);
+    }
+}

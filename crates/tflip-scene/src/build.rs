@@ -117,7 +117,11 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
         warm_start: scene.warm_start,
     }));
     stages.push(Box::new(GridToParticles { alpha: scene.alpha }));
-    let deflection = scene.tensor_advection.then(|| Deflection::new(&state.tensors, &state.solids));
+    let deflection = scene.tensor_advection.then(|| {
+        let mut d = Deflection::new(&state.tensors, &state.solids);
+        d.reading = scene.tensor_advection_reading;
+        d
+    });
     stages.push(Box::new(Advect { deflection, general: false }));
     Simulation { scene, state, pipeline: Pipeline::new(stages) }
 }

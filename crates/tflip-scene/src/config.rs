@@ -107,6 +107,9 @@ pub struct EffectsSection {
     /// Deflection `T u − u` in the advection (eq. 3.20).
     #[serde(default)]
     pub tensor_advection: bool,
+    /// "path" (default: eq. 3.20 as printed, the stage velocities only) or "acceleration"
+    /// (the particle velocity takes the deflection too): docs/deviations.md S16.
+    pub tensor_advection_reading: Option<String>,
     pub radial: Option<RadialSection>,
     /// Push on the top surface of the body, newtons per face: a pressure F / h² above it
     /// (§5.1.4, docs/deviations.md S4).
@@ -238,6 +241,7 @@ pub struct Scene {
     pub surface_condition: bool,
     pub eta_otherwise: EtaOtherwise,
     pub tensor_advection: bool,
+    pub tensor_advection_reading: tflip_sim::advection::Reading,
     pub radial: Option<RadialSection>,
     pub top_push: Option<f64>,
     pub emitters: Vec<EmitterSection>,
@@ -540,6 +544,16 @@ impl SceneFile {
             Some("zero") => EtaOtherwise::Zero,
             Some(o) => return Err(v.err("effects.eta_otherwise", format!("expected \"unchanged\" or \"zero\", got '{o}'"))),
         };
+        let tensor_advection_reading = match fx.tensor_advection_reading.as_deref() {
+            None | Some("path") => tflip_sim::advection::Reading::Path,
+            Some("acceleration") => tflip_sim::advection::Reading::Acceleration,
+            Some(o) => {
+                return Err(v.err("effects.tensor_advection_reading", format!("expected \"path\" or \"acceleration\", got '{o}'")))
+            }
+        };
+        if fx.tensor_advection_reading.is_some() && !fx.tensor_advection {
+            return Err(v.err("effects.tensor_advection_reading", "only meaningful with effects.tensor_advection = true"));
+        }
         if fx.eta_otherwise.is_some() && !matches!(method, Method::Face(_)) {
             return Err(v.err("effects.eta_otherwise", format!("only the face method's η rule has this choice, method is {method}")));
         }
@@ -672,6 +686,7 @@ impl SceneFile {
             surface_condition: fx.surface_condition,
             eta_otherwise,
             tensor_advection: fx.tensor_advection,
+            tensor_advection_reading,
             radial: fx.radial.clone(),
             top_push: fx.top_push,
             emitters: self.emitters,

@@ -1,6 +1,12 @@
 //! Anisotropic advection (eq. 3.20): Ralston's RK3 with the deflection `T̂û − û` as an
 //! acceleration; plain RK3 without it.
 //!
+//! Two readings ([`Reading`], docs/deviations.md S16): as printed (`Path`), the deflection
+//! enters only the three stage velocities, so it bends the path by ~Δt² (T − I) u a step and
+//! never changes the particle's velocity; as the acceleration that §2.6, §3.3 and §5.1.2
+//! describe (`Acceleration`), the particle's velocity also takes it, with the RK3 weights of
+//! the stages: `u_p ← u_p + Δt Σ b_i (T̂ − I) û(x_i)`, b = (2/9, 3/9, 4/9).
+//!
 //! The deflection is evaluated as `Σ_i w_i (T_i − I) û` (trilinear over cell centres), which
 //! equals `T̂û − û` and is exactly 0 where the 8 surrounding tensors are the identity, so
 //! the cheap path there (skip it) gives identical bits.
@@ -12,9 +18,19 @@ use crate::transfer::{VelocitySampler, PARTICLE_CHUNK};
 use rayon::prelude::*;
 use tflip_grid::{CellClass, CellClasses, GridDims, Lattice, PointStencil, StaggeredVelocity, TensorField};
 
+/// How the deflection acts (scene key `effects.tensor_advection_reading`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reading {
+    /// Eq. 3.20 as printed: the stage velocities only.
+    Path,
+    /// The stage velocities and, RK3-weighted, the particle's velocity.
+    Acceleration,
+}
+
 /// `T − I` per cell (identity in solids), precomputed once: the tensor field is static.
 /// Stored as the 6 entries of the symmetric matrix (xx, yy, zz, xy, xz, yz).
 pub struct Deflection {
+    pub reading: Reading,
     lattice: Lattice,
     t_minus_i: Vec<[f64; 6]>,
     /// Cells whose 3×3×3 neighbourhood holds only identity tensors: any point in such a cell
@@ -46,7 +62,7 @@ impl Deflection {
                 all
             })
             .collect();
-        Deflection { lattice: Lattice::cells(&dims), t_minus_i, quiet }
+        Deflection { reading: Reading::Path, lattice: Lattice::cells(&dims), t_minus_i, quiet }
     }
     /// `(T̂(x) − I) u` at the point of `st` (in cell `cell`). `general` skips the shortcut
     /// for identity neighbourhoods (for testing it).
@@ -88,24 +104,31 @@ pub fn advect(
     let hi = [dims.nx, dims.ny, dims.nz].map(|n| n as f64 * dims.h);
     let margin = 1e-9 * dims.h;
     let sampler = VelocitySampler::new(vel);
+    // A stage: the velocity k (with the deflection) and the deflection's acceleration a.
     let k = |x: [f64; 3]| {
         let st = PointStencil::new(&dims, x);
         let u = sampler.at(&st);
         match deflection {
-            None => u,
+            None => (u, [0.0; 3]),
             Some(d) => {
                 let du = d.apply(&st, st.cell(&dims), u, general);
-                [u[0] + dt * du[0], u[1] + dt * du[1], u[2] + dt * du[2]]
+                ([u[0] + dt * du[0], u[1] + dt * du[1], u[2] + dt * du[2]], du)
             }
         }
     };
+    let accelerate = deflection.is_some_and(|d| d.reading == Reading::Acceleration);
     let add = |x: [f64; 3], s: f64, v: [f64; 3]| [x[0] + s * v[0], x[1] + s * v[1], x[2] + s * v[2]];
-    p.x.par_chunks_mut(PARTICLE_CHUNK).for_each(|xs| {
-        for x in xs {
+    p.x.par_chunks_mut(PARTICLE_CHUNK).zip(p.v.par_chunks_mut(PARTICLE_CHUNK)).for_each(|(xs, vs)| {
+        for (x, v) in xs.iter_mut().zip(vs.iter_mut()) {
             let x0 = *x;
-            let k1 = k(x0);
-            let k2 = k(add(x0, 0.5 * dt, k1));
-            let k3 = k(add(x0, 0.75 * dt, k2));
+            let (k1, a1) = k(x0);
+            let (k2, a2) = k(add(x0, 0.5 * dt, k1));
+            let (k3, a3) = k(add(x0, 0.75 * dt, k2));
+            if accelerate {
+                for d in 0..3 {
+                    v[d] += dt * (2.0 / 9.0 * a1[d] + 3.0 / 9.0 * a2[d] + 4.0 / 9.0 * a3[d]);
+                }
+            }
             let mut x1 = [0, 1, 2].map(|d| x0[d] + dt * (2.0 / 9.0 * k1[d] + 3.0 / 9.0 * k2[d] + 4.0 / 9.0 * k3[d]));
             for d in 0..3 {
                 x1[d] = x1[d].clamp(margin, hi[d] - margin);
