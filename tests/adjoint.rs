@@ -101,7 +101,11 @@ fn gradients_match_central_differences() {
                 let fd = (loss(&lin, &up, &c, &e) - loss(&lin, &dn, &c, &e)) / (2.0 * h);
                 let rel = (fd - g.velocity[k]).abs() / fd.abs().max(1e-8);
                 worst = worst.max(rel);
-                assert!(rel <= FD_TOL || (fd - g.velocity[k]).abs() <= 1e-9, "{name} {method} du[{k}]: fd {fd:e} vs adjoint {:e}", g.velocity[k]);
+                assert!(
+                    rel <= FD_TOL || (fd - g.velocity[k]).abs() <= 1e-9,
+                    "{name} {method} du[{k}]: fd {fd:e} vs adjoint {:e}",
+                    g.velocity[k]
+                );
             }
             // Tensor entries of interior fluid and empty cells.
             for cell in [[2, 2, 2], [3, 3, 3], [4, 2, 4], [3, 3, 5], [2, 4, 1]] {

@@ -108,8 +108,18 @@ fn cell_sizes_and_forces_outside_the_stated_ranges_are_refused() {
         "emitters[0].force",
         "force / (density h³)",
     );
-    refused("eigenvalue 1e300", &BASE.replace("eigenvalues = [1.0, 0.1, 0.1]", "eigenvalues = [1e300, 0.1, 0.1]"), "tensors[0].eigenvalues", "[1e-12, 1e12]");
-    refused("tolerance 1", &BASE.replace("method = \"face-edge\"", "method = \"face-edge\"\ntolerance = 1.0"), "projection.tolerance", "below 1");
+    refused(
+        "eigenvalue 1e300",
+        &BASE.replace("eigenvalues = [1.0, 0.1, 0.1]", "eigenvalues = [1e300, 0.1, 0.1]"),
+        "tensors[0].eigenvalues",
+        "[1e-12, 1e12]",
+    );
+    refused(
+        "tolerance 1",
+        &BASE.replace("method = \"face-edge\"", "method = \"face-edge\"\ntolerance = 1.0"),
+        "projection.tolerance",
+        "below 1",
+    );
 }
 
 #[test]
@@ -136,8 +146,14 @@ fn a_run_length_override_is_checked() {
 fn the_tensor_advection_reading_is_checked() {
     let t = BASE.replace("gravity = [0.0, 0.0, -10.0]", "gravity = [0.0, 0.0, -10.0]\ntensor_advection_reading = \"acceleration\"");
     refused("reading without advection", &t, "effects.tensor_advection_reading", "only meaningful with effects.tensor_advection = true");
-    let t = BASE.replace("gravity = [0.0, 0.0, -10.0]", "gravity = [0.0, 0.0, -10.0]\ntensor_advection = true\ntensor_advection_reading = \"force\"");
+    let t = BASE.replace(
+        "gravity = [0.0, 0.0, -10.0]",
+        "gravity = [0.0, 0.0, -10.0]\ntensor_advection = true\ntensor_advection_reading = \"force\"",
+    );
     refused("unknown reading", &t, "effects.tensor_advection_reading", "expected \"path\" or \"acceleration\"");
-    let t = BASE.replace("gravity = [0.0, 0.0, -10.0]", "gravity = [0.0, 0.0, -10.0]\ntensor_advection = true\ntensor_advection_reading = \"acceleration\"");
+    let t = BASE.replace(
+        "gravity = [0.0, 0.0, -10.0]",
+        "gravity = [0.0, 0.0, -10.0]\ntensor_advection = true\ntensor_advection_reading = \"acceleration\"",
+    );
     assert!(scene::parse(&t, "ok.toml").is_ok());
 }

@@ -64,11 +64,7 @@ fn cases() -> Vec<(&'static str, CellClasses, TensorField)> {
         ("planar_layer", classes.clone(), TensorField::from_fn(dims, |c| if c[2] == 3 { planar } else { Tensor::IDENTITY })),
         ("rotated_linear", classes.clone(), TensorField::uniform(dims, linear_rot)),
         ("random_rotated", classes.clone(), TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0))),
-        (
-            "discontinuous_j_le_i",
-            classes.clone(),
-            TensorField::from_fn(dims, |c| if c[1] <= c[0] { linear_y } else { Tensor::IDENTITY }),
-        ),
+        ("discontinuous_j_le_i", classes.clone(), TensorField::from_fn(dims, |c| if c[1] <= c[0] { linear_y } else { Tensor::IDENTITY })),
         ("dam_wall_1e-5_holes", classes, dam),
     ]
 }
@@ -78,9 +74,11 @@ fn first_difference(a: &[f64], b: &[f64], tol: f64) -> Option<String> {
     if a.len() != b.len() {
         return Some(format!("lengths differ: rust {} vs python {}", a.len(), b.len()));
     }
-    a.iter().zip(b).enumerate().find(|(_, (x, y))| (*x - *y).abs() > tol || x.is_nan() != y.is_nan()).map(
-        |(i, (x, y))| format!("first differing entry {i}: rust {x:.17e} vs python {y:.17e} (|diff| {:.3e})", (x - y).abs()),
-    )
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .find(|(_, (x, y))| (*x - *y).abs() > tol || x.is_nan() != y.is_nan())
+        .map(|(i, (x, y))| format!("first differing entry {i}: rust {x:.17e} vs python {y:.17e} (|diff| {:.3e})", (x - y).abs()))
 }
 
 fn compare_matrices(what: &str, r: &CsrMatrix, p: &CsrMatrix) {
@@ -111,8 +109,7 @@ fn rel_tol(v: &[f64], tol: f64) -> f64 {
 #[test]
 fn masks_agree_for_canonical_and_random_blocks() {
     reference_available();
-    let mut blocks: Vec<(String, [Tensor; 27])> =
-        figure5_tensors().into_iter().map(|(n, t)| (n.to_string(), [t; 27])).collect();
+    let mut blocks: Vec<(String, [Tensor; 27])> = figure5_tensors().into_iter().map(|(n, t)| (n.to_string(), [t; 27])).collect();
     let mut rng = Rng::new(123);
     for i in 0..4 {
         blocks.push((format!("random_block_{i}"), std::array::from_fn(|_| rng.spd(1e-3, 6.0))));
@@ -180,8 +177,10 @@ fn matrices_pressures_velocities_and_divergences_agree() {
             if let Some(d) = first_difference(&rd1, &py.div_after, rel_tol(&py.div_before, PRESSURE_TOL)) {
                 panic!("{what}: divergence after: {d}");
             }
-            assert!((r.div_after.max_abs - py.div_after.iter().fold(0.0f64, |m, x| m.max(x.abs()))).abs()
-                <= rel_tol(&py.div_before, PRESSURE_TOL));
+            assert!(
+                (r.div_after.max_abs - py.div_after.iter().fold(0.0f64, |m, x| m.max(x.abs()))).abs()
+                    <= rel_tol(&py.div_before, PRESSURE_TOL)
+            );
         }
     }
 }
@@ -194,8 +193,9 @@ fn iterative_pressures_agree() {
     for (case, classes, field) in cases().into_iter().filter(|c| c.0 == "random_rotated" || c.0 == "dam_wall_1e-5_holes") {
         let method = Method::FaceEdge;
         let vel0 = random_velocity(classes.dims, true, 3);
-        let py = tflip_pyref::project(&classes, &field, &vel0, SETTINGS.dt, SETTINGS.rho, method, RefSolver::BicgstabIlu { rel_tol: 1e-12 })
-            .unwrap_or_else(|e| panic!("{case}: {e}"));
+        let py =
+            tflip_pyref::project(&classes, &field, &vel0, SETTINGS.dt, SETTINGS.rho, method, RefSolver::BicgstabIlu { rel_tol: 1e-12 })
+                .unwrap_or_else(|e| panic!("{case}: {e}"));
         let mut vel = vel0.clone();
         let s = SolverKind::BicgstabIlu0.build(SolverParams { rel_tol: 1e-12, max_iters: 5000 });
         let r = StencilProjection { method }.project(&classes, &field, &mut vel, SETTINGS, s.as_ref()).unwrap();

@@ -13,13 +13,67 @@ use tflip::scene;
 use tflip::sim::rng::Rng;
 
 const NUMBERS: &[&str] = &[
-    "0", "-1", "1", "2", "3", "0.5", "1e-300", "-1e-300", "1e300", "-1e300", "1e308", "1.7976931348623157e308", "nan", "inf", "-inf",
-    "+nan", "9223372036854775807", "-9223372036854775808", "18446744073709551615", "4294967296", "65536", "65537", "3000", "1e9",
-    "1000000000", "1e-9", "5e-324", "0.0", "-0.0", "100000", "2000", "29", "30", "31", "-30",
+    "0",
+    "-1",
+    "1",
+    "2",
+    "3",
+    "0.5",
+    "1e-300",
+    "-1e-300",
+    "1e300",
+    "-1e300",
+    "1e308",
+    "1.7976931348623157e308",
+    "nan",
+    "inf",
+    "-inf",
+    "+nan",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "18446744073709551615",
+    "4294967296",
+    "65536",
+    "65537",
+    "3000",
+    "1e9",
+    "1000000000",
+    "1e-9",
+    "5e-324",
+    "0.0",
+    "-0.0",
+    "100000",
+    "2000",
+    "29",
+    "30",
+    "31",
+    "-30",
 ];
 const STRINGS: &[&str] = &[
-    "", "../x", "../../x", "/abs/x", ".", "..", "nan", "face-edge", "face", "isotropic", "faces-only", "face-literal", "pcg-amg",
-    "bicgstab-amg", "lu", "j<=i", "all", "zero", "unchanged", "x", "z", "é", "a/b", "spiral",
+    "",
+    "../x",
+    "../../x",
+    "/abs/x",
+    ".",
+    "..",
+    "nan",
+    "face-edge",
+    "face",
+    "isotropic",
+    "faces-only",
+    "face-literal",
+    "pcg-amg",
+    "bicgstab-amg",
+    "lu",
+    "j<=i",
+    "all",
+    "zero",
+    "unchanged",
+    "x",
+    "z",
+    "é",
+    "a/b",
+    "spiral",
 ];
 const SNIPPETS: &[&str] = &[
     "[[emitters]]\nregion = { min = [1, 1, 1], max = [3, 3, 3] }\nrate = 1e300\nend = 1e308",
@@ -40,8 +94,11 @@ fn pick<'a>(rng: &mut Rng, v: &[&'a str]) -> &'a str {
     v[(rng.next_u64() % v.len() as u64) as usize]
 }
 
+/// Byte ranges `[start, end)` of tokens.
+type Spans = Vec<(usize, usize)>;
+
 /// Byte ranges of number-like and string tokens.
-fn tokens(text: &str) -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
+fn tokens(text: &str) -> (Spans, Spans) {
     let b = text.as_bytes();
     let (mut nums, mut strs) = (Vec::new(), Vec::new());
     let mut i = 0;
@@ -78,7 +135,7 @@ fn mutate(rng: &mut Rng, seed: &str) -> String {
         let lines: Vec<&str> = t.lines().collect();
         let choice = rng.next_u64() % 8;
         t = match choice {
-            0 | 1 | 2 if !nums.is_empty() => {
+            0..=2 if !nums.is_empty() => {
                 let (s, e) = nums[(rng.next_u64() % nums.len() as u64) as usize];
                 format!("{}{}{}", &t[..s], pick(rng, NUMBERS), &t[e..])
             }
@@ -187,7 +244,8 @@ fn mutated_scenes_are_accepted_or_refused_never_crash_or_hang() {
                 tally.step_errors += step_error as usize;
             }
             Err(p) => {
-                let msg = p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default();
+                let msg =
+                    p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default();
                 tally.panics.push(format!("panic: {msg}\n--- input ---\n{text}"));
             }
         }

@@ -94,8 +94,16 @@ fn grid_cadence_and_indices_list_only_written_files() {
     let mut names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
     let want = [
-        "grid.pvd", "grid_00001.vti", "grid_00003.vti", "grid_00005.vti", "particles.pvd", "particles_00001.vtu", "particles_00002.vtu",
-        "particles_00003.vtu", "particles_00004.vtu", "particles_00005.vtu",
+        "grid.pvd",
+        "grid_00001.vti",
+        "grid_00003.vti",
+        "grid_00005.vti",
+        "particles.pvd",
+        "particles_00001.vtu",
+        "particles_00002.vtu",
+        "particles_00003.vtu",
+        "particles_00004.vtu",
+        "particles_00005.vtu",
     ];
     assert_eq!(names, want);
     let gp = std::fs::read_to_string(dir.join("grid.pvd")).unwrap();

@@ -100,7 +100,11 @@ fn a_column_at_rest_stays_at_rest_with_hydrostatic_pressure() {
                 assert!(shift.1 - shift.0 <= 1e-9 * scale, "{what}: pressure off hydrostatic by {shift:?} Pa, not a constant");
                 if chapter4_rule && tzz != 1.0 {
                     let want = rho * g * h * (tzz - 1.0) / tp;
-                    assert!((shift.0 - want).abs() <= 1e-9 * scale, "{what}: shift {} Pa, expected ρ g h (T_zz − 1) / T_p = {want}", shift.0);
+                    assert!(
+                        (shift.0 - want).abs() <= 1e-9 * scale,
+                        "{what}: shift {} Pa, expected ρ g h (T_zz − 1) / T_p = {want}",
+                        shift.0
+                    );
                 }
                 eprintln!(
                     "{what}: max speed {vmax:.1e} m/s over 200 steps; p = ρ g (depth + h/2) / T_p {:+.1} Pa (the continuous ρ g depth / T_p is {:.1} Pa off)",
@@ -217,9 +221,17 @@ fn gravity_the_radial_force_and_the_push_give_the_body_the_stated_accelerations(
     sim.pipeline.step(&mut sim.state).unwrap();
     let want = stated / (512.0 * rho * h * h * h);
     let got = mean_velocity(&sim);
-    eprintln!("push: grid impulse {grid:.6e} N s (stated {stated:.6e}); body v_z {:.6e}, stated {want:.6e} ({:.1} % of it)", got[2], 100.0 * got[2] / want);
+    eprintln!(
+        "push: grid impulse {grid:.6e} N s (stated {stated:.6e}); body v_z {:.6e}, stated {want:.6e} ({:.1} % of it)",
+        got[2],
+        100.0 * got[2] / want
+    );
     let ratio = got[2] / want;
-    assert!((0.6..0.8).contains(&ratio), "push: the particles get {:.1} % of the stated impulse (the finding says 70 %): update S4", 100.0 * ratio);
+    assert!(
+        (0.6..0.8).contains(&ratio),
+        "push: the particles get {:.1} % of the stated impulse (the finding says 70 %): update S4",
+        100.0 * ratio
+    );
     // Sideways: the seeding jitter makes the surface rough at 0.3 % of the push.
     assert!(got[0].abs() < 1e-2 * want.abs() && got[1].abs() < 1e-2 * want.abs(), "push: sideways {got:?}");
 }
@@ -316,7 +328,12 @@ surface_condition = true
     }
     // Extrema: t = 0 (released at rest) and every sign change of the slope of a 9-step
     // running mean (parabolic refinement), at least a quarter period apart.
-    let sm: Vec<f64> = (0..xs.len()).map(|i| { let (a, b) = (i.saturating_sub(4), (i + 5).min(xs.len())); xs[a..b].iter().sum::<f64>() / (b - a) as f64 }).collect();
+    let sm: Vec<f64> = (0..xs.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(4), (i + 5).min(xs.len()));
+            xs[a..b].iter().sum::<f64>() / (b - a) as f64
+        })
+        .collect();
     let mut ext = vec![0.0];
     for i in 5..sm.len() - 5 {
         let (d0, d1) = (sm[i] - sm[i - 1], sm[i + 1] - sm[i]);
@@ -341,7 +358,11 @@ fn the_sloshing_period_against_linear_wave_theory() {
     for (method, n) in [("isotropic", 16), ("isotropic", 32), ("face-edge", 16)] {
         let (measured, theory) = sloshing_period(method, n);
         let err = measured / theory - 1.0;
-        eprintln!("{method}, {} cells per wavelength: sloshing period {measured:.4} s, linear theory {theory:.4} s ({:+.2} %)", 2 * n, 100.0 * err);
+        eprintln!(
+            "{method}, {} cells per wavelength: sloshing period {measured:.4} s, linear theory {theory:.4} s ({:+.2} %)",
+            2 * n,
+            100.0 * err
+        );
         assert!(err > 0.0 && err < 0.25, "{method}, {n}: period {measured} s vs {theory} s");
         errs.push(err);
     }
@@ -498,7 +519,9 @@ fn tensor_advection_readings_on_a_uniform_gain() {
             let tol = if step == 1 { 1e-12 } else { 1e-5 };
             assert!(interior <= tol * want.abs(), "{reading}, step {step}: interior particles off the expected velocity by {interior:e}");
             if step == 10 {
-                eprintln!("{reading}: v_z expected {want:.6} m/s after 10 steps; interior particles off by {interior:.1e}, all by {all:.1e}");
+                eprintln!(
+                    "{reading}: v_z expected {want:.6} m/s after 10 steps; interior particles off by {interior:.1e}, all by {all:.1e}"
+                );
             }
         }
         let p = &sim.state.particles;

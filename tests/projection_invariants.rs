@@ -14,16 +14,9 @@ const REL_TOL: f64 = 1e-12;
 const DIV_REDUCTION: f64 = 1e-9;
 const SETTINGS: ProjectionSettings = ProjectionSettings { dt: 0.01, rho: 1.0 };
 
-fn project(
-    method: Method,
-    classes: &CellClasses,
-    field: &TensorField,
-    vel: &mut StaggeredVelocity,
-) -> tflip::projection::ProjectionReport {
+fn project(method: Method, classes: &CellClasses, field: &TensorField, vel: &mut StaggeredVelocity) -> tflip::projection::ProjectionReport {
     let solver = SolverKind::BicgstabIlu0.build(SolverParams { rel_tol: REL_TOL, max_iters: 5000 });
-    StencilProjection { method }
-        .project(classes, field, vel, SETTINGS, solver.as_ref())
-        .unwrap_or_else(|e| panic!("{method}: {e}"))
+    StencilProjection { method }.project(classes, field, vel, SETTINGS, solver.as_ref()).unwrap_or_else(|e| panic!("{method}: {e}"))
 }
 
 #[test]
@@ -35,8 +28,10 @@ fn consistent_methods_leave_divergence_at_solver_tolerance_on_hard_fields() {
             let mut vel = random_velocity(dims, method.uses_edges(), 4);
             let r = project(method, &classes, &field, &mut vel);
             let ratio = r.div_after.max_abs / r.div_before.max_abs;
-            println!("{name:22} {method:11} max|div| {:.3e} -> {:.3e} (ratio {ratio:.2e}, {} its)",
-                r.div_before.max_abs, r.div_after.max_abs, r.solve.iterations);
+            println!(
+                "{name:22} {method:11} max|div| {:.3e} -> {:.3e} (ratio {ratio:.2e}, {} its)",
+                r.div_before.max_abs, r.div_after.max_abs, r.solve.iterations
+            );
             assert!(r.div_before.max_abs > 0.1, "{name} {method}: trivial input");
             assert!(ratio <= DIV_REDUCTION, "{name} {method}: max|div| ratio {ratio:e} > {DIV_REDUCTION:e}");
         }

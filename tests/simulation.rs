@@ -130,7 +130,19 @@ fn pipeline_lists_exactly_the_enabled_stages() {
     let sim = build(&scene_text("face", "gravity = [0.0, 0.0, -10.0]\nsurface_condition = true\ntensor_advection = true\ntop_push = 100.0\nradial = { centre = [7.0, 6.0, 6.0], strength = 10.0 }", ""));
     assert_eq!(
         sim.pipeline.stage_names(),
-        ["sort", "p2g", "classify", "save-grid", "gravity", "radial-force", "surface-eta", "top-push", "projection", "g2p", "advect-tensor"]
+        [
+            "sort",
+            "p2g",
+            "classify",
+            "save-grid",
+            "gravity",
+            "radial-force",
+            "surface-eta",
+            "top-push",
+            "projection",
+            "g2p",
+            "advect-tensor"
+        ]
     );
 }
 
@@ -166,19 +178,55 @@ fn bad_scene_files_give_the_intended_errors() {
     let cases: Vec<(&str, String, &str, &str)> = vec![
         ("unknown key", good.replace("walls = false", "walls = false\nwall = true"), "", "unknown field `wall`"),
         ("dt ≤ 0", good.replace("dt = 0.01", "dt = -0.01"), "time.dt", "expected a number in [1e-9, 1e1] s, got -0.01"),
-        ("unknown method", good.replace("method = \"face-edge\"", "method = \"mac\""), "projection.method", "unknown projection method 'mac'"),
+        (
+            "unknown method",
+            good.replace("method = \"face-edge\"", "method = \"mac\""),
+            "projection.method",
+            "unknown projection method 'mac'",
+        ),
         ("unknown solver", good.replace("tolerance = 1e-11", "solver = \"gmres\""), "projection.solver", "unknown solver 'gmres'"),
-        ("non-SPD tensor", good.replace("eigenvalues = [1.0, 0.1, 0.1], e1", "eigenvalues = [1.0, -0.1, 0.1], e1"), "tensors[0].tensor", "must be positive"),
-        ("non-orthonormal", good.replace("e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.0, 1.0]", "e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.5, 1.0]"), "tensors[0].tensor", "not orthonormal"),
+        (
+            "non-SPD tensor",
+            good.replace("eigenvalues = [1.0, 0.1, 0.1], e1", "eigenvalues = [1.0, -0.1, 0.1], e1"),
+            "tensors[0].tensor",
+            "must be positive",
+        ),
+        (
+            "non-orthonormal",
+            good.replace("e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.0, 1.0]", "e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.5, 1.0]"),
+            "tensors[0].tensor",
+            "not orthonormal",
+        ),
         ("region outside grid", good.replace("max = [10, 9, 11]", "max = [10, 9, 40]"), "fluid.blocks[0]", "max ≤ size"),
         ("empty region", good.replace("min = [6, 5, 1]", "min = [8, 5, 1]"), "solids[0]", "min < max"),
         ("alpha > 1", good.replace("particles_per_cell = 8", "particles_per_cell = 8\nalpha = 1.5"), "fluid.alpha", "[0, 1]"),
         ("no frames", good.replace("frames = 10", "frames = 0"), "time.frames", "expected 1 to 1000000, got 0"),
-        ("eta choice for face-edge", good.replace("tensor_advection = true", "tensor_advection = true\neta_otherwise = \"zero\""), "effects.eta_otherwise", "only the face method"),
+        (
+            "eta choice for face-edge",
+            good.replace("tensor_advection = true", "tensor_advection = true\neta_otherwise = \"zero\""),
+            "effects.eta_otherwise",
+            "only the face method",
+        ),
         ("bad tensor region", good.replace("region = \"j<=i\"", "region = \"i<j\""), "tensors[0].region", "unknown region"),
-        ("layer out of range", good.replace("[[tensors]]\nkind = \"box\"", "[[tensors]]\nkind = \"layer\"\naxis = \"z\"\nindex = 99\ntensor = { isotropic = 2.0 }\n[[tensors]]\nkind = \"box\""), "tensors[0].index", "0 ≤ index < 13"),
+        (
+            "layer out of range",
+            good.replace(
+                "[[tensors]]\nkind = \"box\"",
+                "[[tensors]]\nkind = \"layer\"\naxis = \"z\"\nindex = 99\ntensor = { isotropic = 2.0 }\n[[tensors]]\nkind = \"box\"",
+            ),
+            "tensors[0].index",
+            "0 ≤ index < 13",
+        ),
         ("unknown tensor kind", good.replace("kind = \"circular\"", "kind = \"spiral\""), "", "unknown variant `spiral`"),
-        ("emitter times", good.replace("[[solids]]", "[[emitters]]\nregion = { min = [1, 1, 1], max = [2, 2, 2] }\nrate = 10.0\nstart = 2.0\nend = 1.0\n[[solids]]"), "emitters[0].end", "start < end"),
+        (
+            "emitter times",
+            good.replace(
+                "[[solids]]",
+                "[[emitters]]\nregion = { min = [1, 1, 1], max = [2, 2, 2] }\nrate = 10.0\nstart = 2.0\nend = 1.0\n[[solids]]",
+            ),
+            "emitters[0].end",
+            "start < end",
+        ),
         ("no fluid", good.replace("blocks = [{ min = [3, 2, 5], max = [10, 9, 11] }]", "blocks = []"), "fluid.blocks", "no fluid"),
         ("wrong type", good.replace("dt = 0.01", "dt = \"fast\""), "", "invalid type"),
     ];
@@ -237,7 +285,8 @@ fn warm_started_solves_give_the_same_flow_with_fewer_iterations() {
 /// after the first step whose end time reaches n/30, so 600 frames are 20 s whatever Δt.
 #[test]
 fn frames_are_written_on_the_output_clock() {
-    let scene_with = |dt: &str| scene::parse(&scene_text("face-edge", "", "").replace("dt = 0.01", &format!("dt = {dt}")), "clock.toml").unwrap();
+    let scene_with =
+        |dt: &str| scene::parse(&scene_text("face-edge", "", "").replace("dt = 0.01", &format!("dt = {dt}")), "clock.toml").unwrap();
     let s = scene_with("0.01");
     let steps: Vec<u64> = (1..=6).map(|n| s.frame_step(n)).collect();
     assert_eq!(steps, [4, 7, 10, 14, 17, 20], "Δt = 0.01 s: frames of 4, 3, 3 steps");
@@ -261,11 +310,15 @@ fn frames_are_written_on_the_output_clock() {
 #[test]
 fn published_fields_lie_on_the_floor() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
-    for name in ["parameters_a", "parameters_b", "parameters_c", "parameters_d", "discontinuous", "comparison_face", "comparison_face_edge"] {
+    for name in ["parameters_a", "parameters_b", "parameters_c", "parameters_d", "discontinuous", "comparison_face", "comparison_face_edge"]
+    {
         let s = scene::load(&std::path::Path::new(dir).join(format!("{name}.toml"))).unwrap();
         let f = scene::build_tensor_field(&s);
         let layers: Vec<i64> = (0..s.size[2] as i64)
-            .filter(|&k| (0..s.size[0] as i64).any(|i| (0..s.size[1] as i64).any(|j| f.tensors[f.dims.index([i, j, k])] != tflip::grid::Tensor::IDENTITY)))
+            .filter(|&k| {
+                (0..s.size[0] as i64)
+                    .any(|i| (0..s.size[1] as i64).any(|j| f.tensors[f.dims.index([i, j, k])] != tflip::grid::Tensor::IDENTITY))
+            })
             .collect();
         assert_eq!(layers, [0, 1, 2, 3], "{name}: anisotropic layers");
     }

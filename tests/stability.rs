@@ -162,7 +162,9 @@ fn run_case(case: &Case, method: &str, surface: bool) -> (f64, f64) {
             let d = sim.state.solids.dims;
             assert_eq!(sim.state.particles.len(), n, "{what}");
             assert!(sim.state.particles.x.iter().all(|x| (0..3).all(|a| x[a] > 0.0 && x[a] < d.n()[a] as f64)), "{what}: outside");
-            println!("{what:45} KE max {ke_max:10.3e} J (bound {potential:9.3e} × gain), particle-steps in or on the tensor region: {entered}");
+            println!(
+                "{what:45} KE max {ke_max:10.3e} J (bound {potential:9.3e} × gain), particle-steps in or on the tensor region: {entered}"
+            );
             assert!(entered > 0, "{what}: no particle reached the tensor region in {} steps", case.steps);
             (ke_max, potential)
         }

@@ -140,7 +140,8 @@ fn p2g_of_a_linear_field_is_exact_on_a_symmetric_lattice_and_bounded_with_jitter
         for j in 0..n[1] {
             for i in 0..n[0] {
                 for _ in 0..8 {
-                    let x = [(i as f64 + rng.range(0.0, 1.0)) * h, (j as f64 + rng.range(0.0, 1.0)) * h, (k as f64 + rng.range(0.0, 1.0)) * h];
+                    let x =
+                        [(i as f64 + rng.range(0.0, 1.0)) * h, (j as f64 + rng.range(0.0, 1.0)) * h, (k as f64 + rng.range(0.0, 1.0)) * h];
                     jitter.push(x, lin(x));
                 }
             }

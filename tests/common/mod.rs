@@ -75,10 +75,7 @@ pub fn hard_fields(dims: GridDims, seed: u64) -> Vec<(&'static str, TensorField)
         ("linear_rotated", TensorField::uniform(dims, linear_rot)),
         ("planar_layer", TensorField::from_fn(dims, |c| if c[2] == 3 { planar } else { Tensor::IDENTITY })),
         ("gain_6", TensorField::from_fn(dims, |c| if c[0] >= 3 { gain } else { Tensor::IDENTITY })),
-        (
-            "discontinuous_j_le_i",
-            TensorField::from_fn(dims, |c| if c[1] <= c[0] { linear_y } else { Tensor::IDENTITY }),
-        ),
+        ("discontinuous_j_le_i", TensorField::from_fn(dims, |c| if c[1] <= c[0] { linear_y } else { Tensor::IDENTITY })),
     ]
 }
 

@@ -102,7 +102,13 @@ pub struct DesignStep {
 }
 
 /// Reach the flux of `target_lambda3` starting from `start`.
-pub fn design(p: &LayerProblem, target_lambda3: f64, start: f64, iterations: usize, solver: &dyn LinearSolver) -> Result<(f64, Vec<DesignStep>), SolveError> {
+pub fn design(
+    p: &LayerProblem,
+    target_lambda3: f64,
+    start: f64,
+    iterations: usize,
+    solver: &dyn LinearSolver,
+) -> Result<(f64, Vec<DesignStep>), SolveError> {
     let (target, _) = p.flux(target_lambda3, solver)?;
     let mut s = start.ln();
     let mut out = Vec::new();

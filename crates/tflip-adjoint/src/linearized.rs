@@ -103,7 +103,17 @@ impl Linearized {
             })
             .collect();
         let d = CsrMatrix::from_rows(rows.len(), d_rows);
-        Linearized { method, rows, g, d, a: sys.matrix, unknown_cell: sys.unknown_cell, num_cells: dims.num_cells(), rho_over_dt: rho / dt, lu: None }
+        Linearized {
+            method,
+            rows,
+            g,
+            d,
+            a: sys.matrix,
+            unknown_cell: sys.unknown_cell,
+            num_cells: dims.num_cells(),
+            rho_over_dt: rho / dt,
+            lu: None,
+        }
     }
 
     /// Factor `A` once; every later forward and adjoint solve reuses the factors.

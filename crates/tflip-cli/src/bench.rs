@@ -103,10 +103,7 @@ pub fn run(a: BenchArgs) -> Result<(), String> {
                             }
                             tflip_projection::StencilProjection { method }.apply_gradient(&ctx, &p, &mut v2);
                             let dmax = divergence_field(method, &ctx, &v2).iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                            println!(
-                                "{head} {t_solve:.3} | {} | {:.2e} | {dmax:.2e} |",
-                                info.iterations, info.rel_residual
-                            );
+                            println!("{head} {t_solve:.3} | {} | {:.2e} | {dmax:.2e} |", info.iterations, info.rel_residual);
                         }
                         Err(e) => println!("{head} {t_solve:.3} | – | – | failed: {e} |"),
                     }

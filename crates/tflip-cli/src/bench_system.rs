@@ -40,8 +40,13 @@ pub fn read_matrix(path: &Path) -> Result<CsrMatrix, String> {
     if !header.to_lowercase().starts_with("%%matrixmarket matrix coordinate real general") {
         return Err(bad(path, "expected 'coordinate real general'"));
     }
-    let size: Vec<usize> =
-        lines.first().ok_or_else(|| bad(path, "no size line"))?.split_whitespace().map(|v| v.parse()).collect::<Result<_, _>>().map_err(|_| bad(path, "size line"))?;
+    let size: Vec<usize> = lines
+        .first()
+        .ok_or_else(|| bad(path, "no size line"))?
+        .split_whitespace()
+        .map(|v| v.parse())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad(path, "size line"))?;
     let [nr, nc, nnz] = size[..] else { return Err(bad(path, "size line needs 3 numbers")) };
     if lines.len() != nnz + 1 {
         return Err(bad(path, &format!("{} entries for nnz = {nnz}", lines.len() - 1)));
@@ -49,7 +54,8 @@ pub fn read_matrix(path: &Path) -> Result<CsrMatrix, String> {
     let mut rows = vec![Vec::new(); nr];
     for (k, l) in lines[1..].iter().enumerate() {
         let f: Vec<&str> = l.split_whitespace().collect();
-        let parse = || -> Option<(usize, usize, f64)> { Some((f.first()?.parse().ok()?, f.get(1)?.parse().ok()?, f.get(2)?.parse().ok()?)) };
+        let parse =
+            || -> Option<(usize, usize, f64)> { Some((f.first()?.parse().ok()?, f.get(1)?.parse().ok()?, f.get(2)?.parse().ok()?)) };
         let (i, j, v) = parse().ok_or_else(|| bad(path, &format!("entry {}", k + 1)))?;
         if i == 0 || j == 0 || i > nr || j > nc {
             return Err(bad(path, &format!("entry {} index out of range", k + 1)));
@@ -90,17 +96,12 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
             None => None,
             Some(py) => {
                 let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pyref/bench/pyamg_solve.py");
-                let out = Command::new(py)
-                    .arg(&script)
-                    .arg(d)
-                    .arg(a.tol.to_string())
-                    .output()
-                    .map_err(|e| format!("{}: {e}", py.display()))?;
+                let out =
+                    Command::new(py).arg(&script).arg(d).arg(a.tol.to_string()).output().map_err(|e| format!("{}: {e}", py.display()))?;
                 if !out.status.success() {
                     return Err(format!("PyAMG on {}: {}", d.display(), String::from_utf8_lossy(&out.stderr)));
                 }
-                let v: serde_json::Value =
-                    serde_json::from_slice(&out.stdout).map_err(|e| format!("PyAMG output: {e}"))?;
+                let v: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|e| format!("PyAMG output: {e}"))?;
                 Some(v)
             }
         };

@@ -1,15 +1,15 @@
 //! `tflip table1`, `tflip divergence-history`, `tflip audit`.
+use crate::export_cmd::write_atomic;
 use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
-use crate::export_cmd::write_atomic;
 use tflip_harness::shard::Shard;
 use tflip_harness::{audit, history, machine, plot, sweep, table1};
 use tflip_linsolve::SolverKind;
 use tflip_ops::Method;
 
 fn progress(what: &str, frame: usize, of: usize) {
-    if frame == of || frame % 10 == 0 || of <= 30 {
+    if frame == of || frame.is_multiple_of(10) || of <= 30 {
         eprint!("\r{what}: frame {frame}/{of}   ");
         std::io::stderr().flush().ok();
         if frame == of {
@@ -249,13 +249,17 @@ pub fn design_layer(a: DesignArgs) -> Result<(), String> {
     }
     let solver = SolverKind::SparseLu.build(tflip_linsolve::SolverParams::default());
     let p = tflip_adjoint::design::LayerProblem::new(a.method);
-    let (target, steps) = tflip_adjoint::design::design(&p, a.target_lambda3, a.start, a.iterations, solver.as_ref()).map_err(|e| e.to_string())?;
+    let (target, steps) =
+        tflip_adjoint::design::design(&p, a.target_lambda3, a.start, a.iterations, solver.as_ref()).map_err(|e| e.to_string())?;
     println!("target flux {target:.12e} (λ3 = {}), method {}, Gauss–Newton in ln λ3\n", a.target_lambda3, a.method);
     println!("| it | λ3 | flux | loss | dL/dλ3 adjoint | dL/dλ3 central diff. | rel. diff |");
     println!("|---|---|---|---|---|---|---|");
     for s in &steps {
         let rel = if s.grad_fd != 0.0 { ((s.grad_adjoint - s.grad_fd) / s.grad_fd).abs() } else { 0.0 };
-        println!("| {} | {:.10} | {:.10e} | {:.3e} | {:.6e} | {:.6e} | {rel:.1e} |", s.iteration, s.lambda3, s.flux, s.loss, s.grad_adjoint, s.grad_fd);
+        println!(
+            "| {} | {:.10} | {:.10e} | {:.3e} | {:.6e} | {:.6e} | {rel:.1e} |",
+            s.iteration, s.lambda3, s.flux, s.loss, s.grad_adjoint, s.grad_fd
+        );
     }
     let last = steps.last().ok_or("no iterations")?;
     println!("\nλ3 = {:.10} after {} iterations (target {})", last.lambda3, steps.len(), a.target_lambda3);

@@ -7,8 +7,8 @@ mod bench_step;
 mod bench_system;
 mod export_cmd;
 mod fields;
-mod mask_cmd;
 mod harness_cmd;
+mod mask_cmd;
 mod run_cmd;
 
 #[derive(Parser)]

@@ -64,8 +64,7 @@ fn block_tensors(a: &MaskArgs) -> Result<[Tensor; 27], String> {
         let mut out = [Tensor::IDENTITY; 27];
         for (i, m) in f.tensors.iter().enumerate() {
             let off = [(i / 9) as i64 - 1, ((i / 3) % 3) as i64 - 1, (i % 3) as i64 - 1];
-            out[i] = Tensor::from_row_major(m.row_major())
-                .map_err(|e| format!("{}: tensor {i} (offset {off:?}): {e}", path.display()))?;
+            out[i] = Tensor::from_row_major(m.row_major()).map_err(|e| format!("{}: tensor {i} (offset {off:?}): {e}", path.display()))?;
         }
         return Ok(out);
     }

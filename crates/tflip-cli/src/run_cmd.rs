@@ -5,9 +5,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tflip_io::checkpoint::{self, OutputState};
+use tflip_io::csv::MetricsCsv;
 use tflip_io::frame::{is_run_file, FrameWriter, OutputOptions};
 use tflip_io::vtk::{Compression, Encoding, Precision};
-use tflip_io::csv::MetricsCsv;
 use tflip_scene::Simulation;
 
 #[derive(Args)]
@@ -69,10 +69,8 @@ impl RunOptions {
                 _ => return Err(format!("--grid: expected `none` or a positive number of written frames, got '{s}'")),
             },
         };
-        let encoding = Encoding {
-            precision: a.precision.unwrap_or(Precision::F32),
-            compression: a.compression.unwrap_or(Compression::Zlib),
-        };
+        let encoding =
+            Encoding { precision: a.precision.unwrap_or(Precision::F32), compression: a.compression.unwrap_or(Compression::Zlib) };
         Ok(RunOptions {
             vtk: !a.no_vtk,
             every,
@@ -163,17 +161,25 @@ pub fn run(a: RunArgs) -> Result<(), String> {
 
     // Where the output goes, and where it stands.
     let (out, opts, start, mut csv, mut writer) = if let Some(dir) = &a.resume {
-        let given = [a.no_vtk, a.every.is_some(), a.grid.is_some(), a.precision.is_some(), a.compression.is_some(), a.checkpoint_every.is_some()];
+        let given =
+            [a.no_vtk, a.every.is_some(), a.grid.is_some(), a.precision.is_some(), a.compression.is_some(), a.checkpoint_every.is_some()];
         if given.iter().any(|&g| g) {
             return Err("--resume continues with the first run's output options; drop --no-vtk/--every/--grid/--precision/--compression/--checkpoint-every".into());
         }
         let cp = dir.join("checkpoint.bin");
         if !cp.exists() {
-            return Err(format!("{}: no checkpoint to resume from (the run wrote none yet, or ran with --checkpoint-every 0)", cp.display()));
+            return Err(format!(
+                "{}: no checkpoint to resume from (the run wrote none yet, or ran with --checkpoint-every 0)",
+                cp.display()
+            ));
         }
         let st = checkpoint::restore(&cp, &mut state, scene.method)?;
         if st.scene_hash != scene_hash {
-            return Err(format!("{}: the checkpoint is of another scene file than {} (its text changed?)", cp.display(), a.scene.display()));
+            return Err(format!(
+                "{}: the checkpoint is of another scene file than {} (its text changed?)",
+                cp.display(),
+                a.scene.display()
+            ));
         }
         let (opts, first_frames) = RunOptions::from_line(&st.options).map_err(|e| format!("{}: {e}", cp.display()))?;
         frames = a.frames.unwrap_or(first_frames);
@@ -245,7 +251,8 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     if opts.vtk {
         let e = opts.output.encoding;
         let w = if e.precision == Precision::F32 { 4 } else { 8 };
-        let raw = state.particles.len() as u64 * (6 * w + 17) + if opts.output.grid_every > 0 { state.classes.classes.len() as u64 * (1 + 2 * w) } else { 0 };
+        let raw = state.particles.len() as u64 * (6 * w + 17)
+            + if opts.output.grid_every > 0 { state.classes.classes.len() as u64 * (1 + 2 * w) } else { 0 };
         eprintln!(
             "output: {:?}, {:?}, every {} frame(s), grid {}; about {} per written frame before compression",
             e.precision,
@@ -257,8 +264,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     }
     let bar = ProgressBar::new((frames - start) as u64);
     bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames [{elapsed_precise} < {eta_precise}] {msg}")
-            .map_err(|e| e.to_string())?,
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames [{elapsed_precise} < {eta_precise}] {msg}").map_err(|e| e.to_string())?,
     );
     let t0 = Instant::now();
     let mut particle_steps = 0u64;
@@ -283,7 +289,8 @@ pub fn run(a: RunArgs) -> Result<(), String> {
                 Some(w) => (w.particles.clone(), w.grid.clone()),
                 None => Default::default(),
             };
-            let st = OutputState { frame: frame as u64, scene_hash, options: opts.to_line(frames), csv_bytes: csv.committed(), particles, grid };
+            let st =
+                OutputState { frame: frame as u64, scene_hash, options: opts.to_line(frames), csv_bytes: csv.committed(), particles, grid };
             checkpoint_bytes = checkpoint::save(&out.join("checkpoint.bin"), &state, &st)?;
         }
         bar.inc(1);

@@ -74,11 +74,8 @@ fn a_killed_run_resumes_bit_for_bit() {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
     let k = 3 + (nanos % 13) as usize;
     eprintln!("killing after frame {k}");
-    let mut child = Command::new(BIN)
-        .args([&["run", s, "--out", b.to_str().unwrap()][..], &common].concat())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child =
+        Command::new(BIN).args([&["run", s, "--out", b.to_str().unwrap()][..], &common].concat()).stderr(Stdio::null()).spawn().unwrap();
     let marker = b.join(format!("particles_{k:05}.vtu"));
     let t0 = std::time::Instant::now();
     while !marker.exists() {
@@ -155,7 +152,10 @@ fn a_folder_holding_a_run_is_refused_unless_overwrite_which_removes_its_frames()
     let (ok, err) = tflip(&["run", s, "--frames", "2", "--out", o, "--overwrite"]);
     assert!(ok, "{err}");
     let names = files(&out);
-    assert!(!names.contains(&"particles_00003.vtu".to_string()) && !names.contains(&"grid_00004.vti".to_string()), "stale frames: {names:?}");
+    assert!(
+        !names.contains(&"particles_00003.vtu".to_string()) && !names.contains(&"grid_00004.vti".to_string()),
+        "stale frames: {names:?}"
+    );
     assert!(names.contains(&"notes.txt".to_string()), "--overwrite removes only run files: {names:?}");
     let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet").count(), 2);

@@ -90,7 +90,25 @@ fn mutated_tensor_files_give_weights_or_errors_never_crashes() {
     let f = dir.join("t.json");
     let flat = serde_json::json!({ "tensors": vec![[1.0, 0.2, 0.0, 0.2, 1.0, 0.0, 0.0, 0.0, 0.1]; 27] }).to_string();
     let nested = serde_json::json!({ "tensors": vec![[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1e-5]]; 27] }).to_string();
-    let extremes = ["0.5", "2.0", "1e-3", "1e3", "1e308", "-1e308", "1e-308", "0", "-1", "NaN", "Infinity", "null", "\"1\"", "[]", "1e400", "5e-324", "123456789012345678901234567890"];
+    let extremes = [
+        "0.5",
+        "2.0",
+        "1e-3",
+        "1e3",
+        "1e308",
+        "-1e308",
+        "1e-308",
+        "0",
+        "-1",
+        "NaN",
+        "Infinity",
+        "null",
+        "\"1\"",
+        "[]",
+        "1e400",
+        "5e-324",
+        "123456789012345678901234567890",
+    ];
     let mut state = 0x2026_1213u64;
     let mut next = move || {
         state = state.wrapping_add(0x9E3779B97F4A7C15);

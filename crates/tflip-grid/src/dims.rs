@@ -65,12 +65,7 @@ impl GridDims {
     }
     #[inline]
     pub fn contains(&self, c: Cell) -> bool {
-        c[0] >= 0
-            && c[1] >= 0
-            && c[2] >= 0
-            && (c[0] as usize) < self.nx
-            && (c[1] as usize) < self.ny
-            && (c[2] as usize) < self.nz
+        c[0] >= 0 && c[1] >= 0 && c[2] >= 0 && (c[0] as usize) < self.nx && (c[1] as usize) < self.ny && (c[2] as usize) < self.nz
     }
     /// Linear index of an in-grid cell (x fastest).
     #[inline]

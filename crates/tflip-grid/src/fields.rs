@@ -138,9 +138,7 @@ impl StaggeredVelocity {
     pub fn component_mut(&mut self, s: Storage) -> &mut [f64] {
         match s {
             Storage::Face(a) => &mut self.faces.face_u[a.index()],
-            Storage::Edge { along, slot } => {
-                &mut self.edges.as_mut().expect("layout without edges").edge_u[along.index()][slot]
-            }
+            Storage::Edge { along, slot } => &mut self.edges.as_mut().expect("layout without edges").edge_u[along.index()][slot],
         }
     }
     /// Largest absolute difference between two velocities of the same layout.

@@ -256,10 +256,8 @@ pub struct ComponentLattice {
 /// storage order: faces x, y, z; then edges along x (slots y, z), along y (x, z), along z
 /// (x, y).
 pub fn velocity_components(dims: &GridDims, with_edges: bool) -> Vec<ComponentLattice> {
-    let mut v: Vec<ComponentLattice> = Axis::ALL
-        .iter()
-        .map(|&a| ComponentLattice { lattice: Lattice::faces(dims, a), comp: a, storage: Storage::Face(a) })
-        .collect();
+    let mut v: Vec<ComponentLattice> =
+        Axis::ALL.iter().map(|&a| ComponentLattice { lattice: Lattice::faces(dims, a), comp: a, storage: Storage::Face(a) }).collect();
     if with_edges {
         for along in Axis::ALL {
             let (a, b) = along.others();

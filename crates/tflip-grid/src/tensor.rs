@@ -24,21 +24,18 @@ impl fmt::Display for TensorError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             TensorError::NonFinite => write!(f, "tensor has a NaN or infinite entry"),
-            TensorError::NotSymmetric { asymmetry } => write!(
-                f,
-                "tensor is not symmetric (relative asymmetry {asymmetry:.3e} > {SYMMETRY_TOL:e})"
-            ),
-            TensorError::NotPositiveDefinite { min_eigenvalue } => write!(
-                f,
-                "tensor is not positive definite (smallest eigenvalue {min_eigenvalue:.6e})"
-            ),
+            TensorError::NotSymmetric { asymmetry } => {
+                write!(f, "tensor is not symmetric (relative asymmetry {asymmetry:.3e} > {SYMMETRY_TOL:e})")
+            }
+            TensorError::NotPositiveDefinite { min_eigenvalue } => {
+                write!(f, "tensor is not positive definite (smallest eigenvalue {min_eigenvalue:.6e})")
+            }
             TensorError::NonPositiveEigenvalue { index, value } => {
                 write!(f, "eigenvalue λ{} = {value} must be positive and finite", index + 1)
             }
-            TensorError::NonOrthonormalEigenvectors { deviation } => write!(
-                f,
-                "eigenvectors are not orthonormal (max |e_i·e_j − δ_ij| = {deviation:.3e} > {ORTHONORMAL_TOL:e})"
-            ),
+            TensorError::NonOrthonormalEigenvectors { deviation } => {
+                write!(f, "eigenvectors are not orthonormal (max |e_i·e_j − δ_ij| = {deviation:.3e} > {ORTHONORMAL_TOL:e})")
+            }
         }
     }
 }
@@ -57,7 +54,6 @@ pub struct WestinMeasures {
     pub planar: f64,
     pub spherical: f64,
 }
-
 
 impl Tensor {
     pub const IDENTITY: Tensor = Tensor(Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0));

@@ -195,7 +195,8 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     for l3 in [0.01, 0.1, 1.0] {
         let (f, df) = p.flux(l3, lu.as_ref()).map_err(|e| e.to_string())?;
         let h = 1e-6 * l3;
-        let fd = (p.flux(l3 + h, lu.as_ref()).map_err(|e| e.to_string())?.0 - p.flux(l3 - h, lu.as_ref()).map_err(|e| e.to_string())?.0) / (2.0 * h);
+        let fd = (p.flux(l3 + h, lu.as_ref()).map_err(|e| e.to_string())?.0 - p.flux(l3 - h, lu.as_ref()).map_err(|e| e.to_string())?.0)
+            / (2.0 * h);
         agree &= rules::agrees(df, fd);
         write!(rows, "λ3 = {l3}: F = {f:.5}, dF/dλ3 = {df:.5e} (central diff. {fd:.5e}); ").unwrap();
     }
@@ -225,7 +226,14 @@ mod tests {
     fn verdict_rules_at_and_around_their_thresholds() {
         assert!(exact(1e-15, 1e-13) && !exact(1e-12, 1e-13) && !exact(1e-13, 1e-13));
         assert!(unsymmetric(2.1e-2) && !unsymmetric(1e-16) && !unsymmetric(1e-6));
-        assert!(fourth_order(4.004) && !fourth_order(2.005) && fourth_order(3.71) && !fourth_order(3.69) && fourth_order(4.29) && !fourth_order(4.31));
+        assert!(
+            fourth_order(4.004)
+                && !fourth_order(2.005)
+                && fourth_order(3.71)
+                && !fourth_order(3.69)
+                && fourth_order(4.29)
+                && !fourth_order(4.31)
+        );
         // The measured 5.3 peaks (face 18.9, face + edge 4e-11) hold; either side failing does not.
         assert!(divergence_orders(18.9, 4e-11));
         assert!(!divergence_orders(18.9, 2e-8) && !divergence_orders(0.05, 4e-11));

@@ -63,9 +63,7 @@ pub fn max_error(method: Method, t: &Tensor, n: usize, mehrstellen: bool) -> f64
         .collect();
     let mut x = vec![0.0; b.len()];
     let kind = if sys.matrix.asymmetry() < 1e-14 { SolverKind::PcgIc0 } else { SolverKind::BicgstabIlu0 };
-    kind.build(SolverParams { rel_tol: 1e-12, max_iters: 10000 })
-        .solve(&sys.matrix, &b, &mut x)
-        .expect("manufactured-solution solve");
+    kind.build(SolverParams { rel_tol: 1e-12, max_iters: 10000 }).solve(&sys.matrix, &b, &mut x).expect("manufactured-solution solve");
     sys.unknown_cell.iter().zip(&x).map(|(&ci, v)| (v - exact(node(dims.cell(ci)))).abs()).fold(0.0, f64::max)
 }
 

@@ -38,7 +38,7 @@ pub struct SweepSpec {
 
 pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, usize)) -> Vec<SweepPoint> {
     let all = spec.methods.len() * spec.solvers.len() * spec.tolerances.len() * spec.scales.len();
-    let total = (0..all).filter(|k| spec.shard.map_or(true, |s| s.keeps(*k))).count();
+    let total = (0..all).filter(|k| spec.shard.is_none_or(|s| s.keeps(*k))).count();
     let mut out = Vec::new();
     let mut k = 0;
     for &scale in &spec.scales {
@@ -46,7 +46,7 @@ pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, us
             for &solver in &spec.solvers {
                 for &tolerance in &spec.tolerances {
                     k += 1;
-                    if !spec.shard.map_or(true, |s| s.keeps(k - 1)) {
+                    if !spec.shard.is_none_or(|s| s.keeps(k - 1)) {
                         continue;
                     }
                     let mut s = scene.scaled(scale);

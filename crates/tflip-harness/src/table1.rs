@@ -76,8 +76,8 @@ pub fn run_table(
     mut progress: impl FnMut(&str, usize, usize),
 ) -> Result<Vec<Row>, String> {
     let mut rows = Vec::new();
-    let selected = TABLE1.iter().filter(|e| only.map_or(true, |o| e.name.contains(o) || e.scene.contains(o)));
-    for (_, exp) in selected.enumerate().filter(|(k, _)| shard.map_or(true, |s| s.keeps(*k))) {
+    let selected = TABLE1.iter().filter(|e| only.is_none_or(|o| e.name.contains(o) || e.scene.contains(o)));
+    for (_, exp) in selected.enumerate().filter(|(k, _)| shard.is_none_or(|s| s.keeps(*k))) {
         let scene = tflip_scene::load(&scenes.join(exp.scene)).map_err(|e| e.to_string())?;
         let n = frames.unwrap_or(scene.frames);
         let r = run(scene, n, |f| progress(exp.name, f, n)).map_err(|e| format!("{}: {e}", exp.name))?;
@@ -145,7 +145,11 @@ mod tests {
         assert_eq!(machines, ["machine A", "machine B"]);
         assert_eq!((rows[1].frames, rows[1].particles, rows[1].seconds_per_frame), (7, 11, 0.5));
         assert!(matches!(merge(&[("a".into(), a.clone()), ("again".into(), a)]), Err(e) if e.contains("more than one shard")));
-        assert!(merge(&[("x".into(), "[{\"name\": \"nope\", \"frames\": 1, \"particles\": 1, \"seconds_per_frame\": 1.0, \"seconds\": 1.0}]".into())]).is_err());
+        assert!(merge(&[(
+            "x".into(),
+            "[{\"name\": \"nope\", \"frames\": 1, \"particles\": 1, \"seconds_per_frame\": 1.0, \"seconds\": 1.0}]".into()
+        )])
+        .is_err());
     }
 
     /// The derived columns: measured / published and the 600-frame projection from the frames

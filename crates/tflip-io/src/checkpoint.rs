@@ -182,14 +182,8 @@ pub fn decode(bytes: &[u8], state: &mut SimState, method: Method) -> Result<Outp
         return Err("checksum mismatch (damaged file)".into());
     }
     let mut r = R { b: body, at: 8 };
-    let out = OutputState {
-        frame: r.u64()?,
-        scene_hash: r.u64()?,
-        options: r.str()?,
-        csv_bytes: r.u64()?,
-        particles: r.pvd()?,
-        grid: r.pvd()?,
-    };
+    let out =
+        OutputState { frame: r.u64()?, scene_hash: r.u64()?, options: r.str()?, csv_bytes: r.u64()?, particles: r.pvd()?, grid: r.pvd()? };
     let step = r.u64()?;
     let time = f64::from_bits(r.u64()?);
     let n = r.len(1)?;

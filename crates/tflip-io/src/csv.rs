@@ -32,8 +32,17 @@ impl MetricsCsv {
     pub fn row(&mut self, m: &StepMetrics) {
         let mut line = format!(
             "{},{:.6},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e}",
-            m.step, m.time, m.particles, m.fluid_cells, m.div_before_max, m.div_before_sum, m.div_max, m.div_sum, m.solver_iterations,
-            m.solver_residual, m.kinetic_energy
+            m.step,
+            m.time,
+            m.particles,
+            m.fluid_cells,
+            m.div_before_max,
+            m.div_before_sum,
+            m.div_max,
+            m.div_sum,
+            m.solver_iterations,
+            m.solver_residual,
+            m.kinetic_energy
         );
         for t in &m.stage_seconds {
             line.push_str(&format!(",{t:.6}"));

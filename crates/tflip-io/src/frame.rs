@@ -69,7 +69,7 @@ impl FrameWriter {
         let mut bytes = 0;
         let pf = format!("particles_{frame:05}.vtu");
         bytes += vtk::write_particles(&self.dir.join(&pf), &state.particles, self.opts.encoding)?;
-        let with_grid = self.opts.grid_every > 0 && self.written_frames % self.opts.grid_every == 0;
+        let with_grid = self.opts.grid_every > 0 && self.written_frames.is_multiple_of(self.opts.grid_every);
         let gf = format!("grid_{frame:05}.vti");
         if with_grid {
             let ctx = OpContext::new(&state.classes, &state.tensors);

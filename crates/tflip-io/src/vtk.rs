@@ -137,6 +137,13 @@ pub fn write_grid(path: &Path, classes: &CellClasses, pressure: &[f64], divergen
 /// The static tensor field as cell data `tensor` (9 components, row-major), written once per
 /// run; returns the bytes written.
 pub fn write_tensors(path: &Path, tensors: &TensorField, enc: Encoding) -> Result<u64, String> {
-    let t9: Vec<f64> = tensors.tensors.iter().flat_map(|t| { let m = *t.matrix(); (0..9).map(move |i| m[(i / 3, i % 3)]) }).collect();
+    let t9: Vec<f64> = tensors
+        .tensors
+        .iter()
+        .flat_map(|t| {
+            let m = *t.matrix();
+            (0..9).map(move |i| m[(i / 3, i % 3)])
+        })
+        .collect();
     enc.write(path, image(tensors.dims, vec![Attribute::tensors("tensor").with_data(enc.buffer(t9))]))
 }

@@ -74,9 +74,7 @@ impl DenseLu {
         for k in 0..n {
             let p = (k..n).max_by(|&x, &y| lu[x * n + k].abs().total_cmp(&lu[y * n + k].abs())).unwrap();
             if !(lu[p * n + k].abs() > 1e-14 * scale) {
-                return Err(SolveError::Factorization(format!(
-                    "AMG coarsest level ({n} unknowns) is singular at pivot {k}"
-                )));
+                return Err(SolveError::Factorization(format!("AMG coarsest level ({n} unknowns) is singular at pivot {k}")));
             }
             piv[k] = p;
             if p != k {
@@ -199,7 +197,7 @@ fn strength(a: &CsrMatrix, diag: &[f64], theta: f64) -> Vec<Vec<u32>> {
                 if r >= theta {
                     s.push(*j as u32);
                 }
-                if best.map_or(true, |(b, _)| r > b) {
+                if best.is_none_or(|(b, _)| r > b) {
                     best = Some((r, *j));
                 }
             }

@@ -27,10 +27,9 @@ pub enum SolveError {
 impl fmt::Display for SolveError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            SolveError::NoConvergence { iterations, rel_residual, rel_tol } => write!(
-                f,
-                "no convergence after {iterations} iterations: relative residual {rel_residual:.3e} > tolerance {rel_tol:.1e}"
-            ),
+            SolveError::NoConvergence { iterations, rel_residual, rel_tol } => {
+                write!(f, "no convergence after {iterations} iterations: relative residual {rel_residual:.3e} > tolerance {rel_tol:.1e}")
+            }
             SolveError::Breakdown { iteration, reason } => write!(f, "breakdown at iteration {iteration}: {reason}"),
             SolveError::NonFinite { iteration } => write!(f, "non-finite values at iteration {iteration}"),
             SolveError::Factorization(m) => write!(f, "factorization failed: {m}"),

@@ -182,9 +182,7 @@ fn diagonal_positions(a: &CsrMatrix) -> Result<Vec<usize>, SolveError> {
     (0..a.nrows)
         .map(|i| {
             let (c, _) = a.row(i);
-            c.binary_search(&i)
-                .map(|p| a.row_ptr[i] + p)
-                .map_err(|_| SolveError::Factorization(format!("row {i} has no diagonal entry")))
+            c.binary_search(&i).map(|p| a.row_ptr[i] + p).map_err(|_| SolveError::Factorization(format!("row {i} has no diagonal entry")))
         })
         .collect()
 }

@@ -1,7 +1,7 @@
 //! Preconditioned Krylov solvers with deterministic reductions.
+use crate::amg::Amg;
 use crate::csr::CsrMatrix;
 use crate::error::{SolveError, SolveInfo};
-use crate::amg::Amg;
 use crate::ilu::{Ic0, Ilu0};
 use crate::kernels::{all_finite, axpy, dot, norm2, zip3};
 use crate::{check_inputs, initial_residual};
@@ -202,10 +202,7 @@ impl Pcg {
             PcgPreconditioner::Jacobi => {
                 let d = a.diagonal();
                 if let Some(i) = d.iter().position(|v| !(*v > 0.0)) {
-                    return Err(SolveError::Factorization(format!(
-                        "Jacobi: diagonal entry {} in row {i} is not positive",
-                        d[i]
-                    )));
+                    return Err(SolveError::Factorization(format!("Jacobi: diagonal entry {} in row {i} is not positive", d[i])));
                 }
                 Prec::Jacobi(d.iter().map(|v| 1.0 / v).collect())
             }

@@ -16,11 +16,11 @@ mod krylov;
 mod lu;
 mod reference;
 
+pub use amg::Amg;
 pub use csr::CsrMatrix;
 pub use error::{SolveError, SolveInfo};
 pub use ilu::{Ic0, Ilu0};
 pub use kernels::{dot, norm2};
-pub use amg::Amg;
 pub use krylov::{Bicgstab, BicgstabPreconditioner, Pcg, PcgPreconditioner};
 pub use lu::{LuFactors, SparseLu};
 pub use reference::ReferenceChecked;

@@ -31,8 +31,7 @@ impl LinearSolver for SparseLu {
                 trip.push(Triplet::new(i, *j, *val));
             }
         }
-        let m = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip)
-            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        let m = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip).map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
         let lu = m.sp_lu().map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
         let rhs = Col::<f64>::from_fn(n, |i| b[i]);
         let sol = lu.solve(&rhs);

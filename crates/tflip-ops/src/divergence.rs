@@ -29,7 +29,7 @@ impl SurfaceTerm {
     /// False when the term is cut by a solid partner cell (see the module doc).
     #[inline]
     pub fn active(&self, ctx: &impl CellView) -> bool {
-        self.partner.map_or(true, |p| !ctx.solid(p))
+        self.partner.is_none_or(|p| !ctx.solid(p))
     }
 }
 

@@ -9,9 +9,9 @@
 //! mask is the Φ-mapped 36-face pulse mask of chapter 3.
 use crate::divergence::surface_terms;
 use crate::gradient::raw_gradient_each;
-use nalgebra::Matrix3;
 use crate::method::{MaskScale, Method};
 use crate::point::{BlockView, CellView, ComponentStatus, OpContext};
+use nalgebra::Matrix3;
 use tflip_grid::{offset, Axis, Cell, CellClass};
 
 /// Index of an offset in the 27-array.

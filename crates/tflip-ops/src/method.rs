@@ -64,11 +64,7 @@ impl FromStr for Method {
             "face" => Method::FACE,
             "face-literal" => Method::FACE_LITERAL,
             "isotropic" => Method::Isotropic,
-            _ => {
-                return Err(format!(
-                    "unknown projection method '{s}' (expected face-edge, faces-only, face, face-literal or isotropic)"
-                ))
-            }
+            _ => return Err(format!("unknown projection method '{s}' (expected face-edge, faces-only, face, face-literal or isotropic)")),
         })
     }
 }
@@ -83,11 +79,9 @@ pub struct FaceReading {
 impl FaceReading {
     /// ×4 mask and the mean of the two central differences: T = I gives the 7-point
     /// classical projection, as the thesis claims.
-    pub const NORMALIZED: FaceReading =
-        FaceReading { mask_scale: MaskScale::Classical, tangential: TangentialAverage::Mean };
+    pub const NORMALIZED: FaceReading = FaceReading { mask_scale: MaskScale::Classical, tangential: TangentialAverage::Mean };
     /// The equations exactly as printed.
-    pub const LITERAL: FaceReading =
-        FaceReading { mask_scale: MaskScale::Literal, tangential: TangentialAverage::HalfSum };
+    pub const LITERAL: FaceReading = FaceReading { mask_scale: MaskScale::Literal, tangential: TangentialAverage::HalfSum };
 }
 
 /// Scale of the Φ-mapped face mask.

@@ -67,8 +67,7 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
         let field = tflip_grid::TensorField::identity(d);
         cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
     });
-    let unknown_cell: Vec<usize> =
-        (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
+    let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
     let mut cell_unknown = vec![usize::MAX; dims.num_cells()];
     for (u, &c) in unknown_cell.iter().enumerate() {
         cell_unknown[c] = u;

@@ -209,7 +209,8 @@ impl ProjectionBackend for StencilProjection {
         solver: &dyn LinearSolver,
         guess: Option<&[f64]>,
     ) -> Result<ProjectionReport, ProjectionError> {
-        if !(s.dt > 0.0 && s.dt.is_finite()) || !(s.rho > 0.0 && s.rho.is_finite()) {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if !positive(s.dt) || !positive(s.rho) {
             return Err(ProjectionError::InvalidSettings(format!("dt = {}, rho = {} must be positive", s.dt, s.rho)));
         }
         if self.method.uses_edges() && vel.edges.is_none() {
@@ -237,11 +238,7 @@ impl ProjectionBackend for StencilProjection {
                 solver.solve_from_guess(&sys.matrix, &b, &mut x)
             }
             Some(g) => {
-                return Err(ProjectionError::Layout(format!(
-                    "pressure guess has {} values for {} cells",
-                    g.len(),
-                    ctx.dims.num_cells()
-                )))
+                return Err(ProjectionError::Layout(format!("pressure guess has {} values for {} cells", g.len(), ctx.dims.num_cells())))
             }
             None => solver.solve(&sys.matrix, &b, &mut x),
         }
@@ -263,11 +260,7 @@ impl ProjectionBackend for StencilProjection {
             solve,
             num_unknowns: sys.num_unknowns(),
             nnz: sys.matrix.nnz(),
-            timings: Timings {
-                assembly_s: (t1 - t0).as_secs_f64(),
-                solve_s: (t2 - t1).as_secs_f64(),
-                update_s: (t3 - t2).as_secs_f64(),
-            },
+            timings: Timings { assembly_s: (t1 - t0).as_secs_f64(), solve_s: (t2 - t1).as_secs_f64(), update_s: (t3 - t2).as_secs_f64() },
         })
     }
 }

@@ -12,9 +12,6 @@ mod backend;
 mod stats;
 
 pub use assembly::{assemble, assemble_with, AssemblyOptions, TPoissonSystem};
-pub use backend::{
-    ProjectionBackend, ProjectionError, ProjectionMethod, ProjectionReport, ProjectionSettings, StencilProjection,
-    Timings,
-};
+pub use backend::{ProjectionBackend, ProjectionError, ProjectionMethod, ProjectionReport, ProjectionSettings, StencilProjection, Timings};
 pub use stats::{divergence_field, neumann_to_solid, DivergenceStats, SolidRest};
 pub use tflip_ops::Method;

@@ -15,10 +15,7 @@ pub struct DivergenceStats {
 
 impl DivergenceStats {
     pub fn of(values: &[f64]) -> Self {
-        DivergenceStats {
-            max_abs: values.iter().fold(0.0f64, |m, v| m.max(v.abs())),
-            sum_abs: values.iter().map(|v| v.abs()).sum(),
-        }
+        DivergenceStats { max_abs: values.iter().fold(0.0f64, |m, v| m.max(v.abs())), sum_abs: values.iter().map(|v| v.abs()).sum() }
     }
 }
 
@@ -108,7 +105,8 @@ impl SolidRest {
                         }
                         // The status the projection gives it once fluid touches it (Neumann
                         // depends on the solids only): every non-solid cell seen as fluid.
-                        let neumann = n_open > 0 && p.status(&SolidsAndFluid(solids, nalgebra::Matrix3::identity()), c.comp) == ComponentStatus::Neumann;
+                        let neumann = n_open > 0
+                            && p.status(&SolidsAndFluid(solids, nalgebra::Matrix3::identity()), c.comp) == ComponentStatus::Neumann;
                         Some(SolidSample { idx, open, n_open: n_open as u8, neumann })
                     })
                     .collect();
@@ -152,15 +150,13 @@ pub(crate) fn for_each_component(
             Storage::Face(axis) => Point::Face { axis, at },
             Storage::Edge { along, .. } => Point::Edge { along, at },
         };
-        vel.component_mut(c.storage).par_chunks_mut(plane).enumerate().skip(bz.start).take(bz.len()).for_each(
-            |(z, values)| {
-                for y in by.clone() {
-                    for x in bx.clone() {
-                        let p = point([x as i64, y as i64, z as i64]);
-                        f(p.status(ctx, c.comp), &mut values[x + sx * y], (p, c.comp));
-                    }
+        vel.component_mut(c.storage).par_chunks_mut(plane).enumerate().skip(bz.start).take(bz.len()).for_each(|(z, values)| {
+            for y in by.clone() {
+                for x in bx.clone() {
+                    let p = point([x as i64, y as i64, z as i64]);
+                    f(p.status(ctx, c.comp), &mut values[x + sx * y], (p, c.comp));
                 }
-            },
-        );
+            }
+        });
     }
 }

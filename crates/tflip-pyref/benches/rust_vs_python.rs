@@ -39,8 +39,13 @@ fn main() {
                 let mut vel = vel0.clone();
                 let solver = SolverKind::BicgstabIlu0.build(SolverParams { rel_tol: 1e-10, max_iters: 5000 });
                 let t = Instant::now();
-                let r = StencilProjection { method }
-                    .project(&classes, field, &mut vel, ProjectionSettings { dt: 0.01, rho: 1.0 }, solver.as_ref());
+                let r = StencilProjection { method }.project(
+                    &classes,
+                    field,
+                    &mut vel,
+                    ProjectionSettings { dt: 0.01, rho: 1.0 },
+                    solver.as_ref(),
+                );
                 let rust_total = t.elapsed().as_secs_f64();
                 let (ra, rs) = match &r {
                     Ok(r) => (r.timings.assembly_s, r.timings.solve_s),
@@ -59,7 +64,10 @@ fn main() {
                         p.seconds[1],
                         py_total / rust_total
                     ),
-                    Err(e) => println!("| {n} | {fname} | {method} | {ra:.3} | {rs:.3} | {rust_total:.3} | python failed: {} |", e.0.lines().next().unwrap_or("")),
+                    Err(e) => println!(
+                        "| {n} | {fname} | {method} | {ra:.3} | {rs:.3} | {rust_total:.3} | python failed: {} |",
+                        e.0.lines().next().unwrap_or("")
+                    ),
                 }
             }
         }

@@ -33,11 +33,7 @@ fn py_err(py: Python<'_>, e: PyErr) -> PyRefError {
     let text = e.to_string();
     let tb = e.traceback(py).and_then(|t| t.format().ok()).unwrap_or_default();
     if e.is_instance_of::<pyo3::exceptions::PyImportError>(py) {
-        let exe = py
-            .import("sys")
-            .and_then(|s| s.getattr("executable"))
-            .map(|x| x.to_string())
-            .unwrap_or_else(|_| "?".into());
+        let exe = py.import("sys").and_then(|s| s.getattr("executable")).map(|x| x.to_string()).unwrap_or_else(|_| "?".into());
         PyRefError(format!("{text} (embedded interpreter: {exe}); {INSTALL_HINT}"))
     } else {
         PyRefError(format!("{text}\n{tb}"))
@@ -45,9 +41,9 @@ fn py_err(py: Python<'_>, e: PyErr) -> PyRefError {
 }
 
 fn module<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyModule>> {
-    let dir = std::path::Path::new(PYREF_DIR).canonicalize().map_err(|e| {
-        pyo3::exceptions::PyImportError::new_err(format!("pyref directory {PYREF_DIR}: {e}"))
-    })?;
+    let dir = std::path::Path::new(PYREF_DIR)
+        .canonicalize()
+        .map_err(|e| pyo3::exceptions::PyImportError::new_err(format!("pyref directory {PYREF_DIR}: {e}")))?;
     let dir = dir.to_string_lossy().to_string();
     let path = py.import("sys")?.getattr("path")?.cast_into::<PyList>()?;
     if !path.contains(&dir)? {
@@ -131,7 +127,14 @@ fn class_codes(classes: &CellClasses) -> Vec<i64> {
 }
 
 fn tensor_rows(tensors: &TensorField) -> Vec<f64> {
-    tensors.tensors.iter().flat_map(|t| { let m = t.matrix(); (0..9).map(move |i| m[(i / 3, i % 3)]) }).collect()
+    tensors
+        .tensors
+        .iter()
+        .flat_map(|t| {
+            let m = t.matrix();
+            (0..9).map(move |i| m[(i / 3, i % 3)])
+        })
+        .collect()
 }
 
 /// Run the reference projection on the same input as the Rust backends.
@@ -185,10 +188,8 @@ pub fn project(
             let indices: Vec<usize> = i64s(&get("indices")?)?.into_iter().map(|v| v as usize).collect();
             let n = indptr.len() - 1;
             let matrix = CsrMatrix { nrows: n, ncols: n, row_ptr: indptr, col_idx: indices, vals: f64s(&get("data")?)? };
-            let mut velocity = StaggeredVelocity {
-                faces: FaceField::zeros(dims),
-                edges: method.uses_edges().then(|| EdgeField::zeros(dims)),
-            };
+            let mut velocity =
+                StaggeredVelocity { faces: FaceField::zeros(dims), edges: method.uses_edges().then(|| EdgeField::zeros(dims)) };
             let fl = get("faces")?.cast_into::<PyList>()?;
             for a in 0..3 {
                 velocity.faces.face_u[a] = f64s(&fl.get_item(a)?)?;
@@ -235,8 +236,13 @@ fn mask_by(tensors: &[Tensor; 27], method: Method, h: f64, function: &str) -> Re
     Python::attach(|py| {
         let run = || -> PyResult<[f64; 27]> {
             let m = module(py)?;
-            let flat: Vec<f64> =
-                tensors.iter().flat_map(|t| { let m = t.matrix(); (0..9).map(move |i| m[(i / 3, i % 3)]) }).collect();
+            let flat: Vec<f64> = tensors
+                .iter()
+                .flat_map(|t| {
+                    let m = t.matrix();
+                    (0..9).map(move |i| m[(i / 3, i % 3)])
+                })
+                .collect();
             let out = m.getattr(function)?.call1((PyArray1::from_vec(py, flat), method.name(), h))?;
             let v = f64s(&out)?;
             let mut w = [0.0; 27];

@@ -24,11 +24,7 @@ fn inside(b: &CellBox, c: Cell) -> bool {
 /// Static solids: walls (if enabled) and the `solids` boxes.
 pub fn solid_cells(scene: &Scene) -> CellClasses {
     let dims = GridDims::new(scene.size, scene.h);
-    let mut c = if scene.walls {
-        CellClasses::closed_box(dims, CellClass::Empty)
-    } else {
-        CellClasses::filled(dims, CellClass::Empty)
-    };
+    let mut c = if scene.walls { CellClasses::closed_box(dims, CellClass::Empty) } else { CellClasses::filled(dims, CellClass::Empty) };
     for cell in dims.cells().collect::<Vec<_>>() {
         if scene.solids.iter().any(|b| inside(b, cell)) {
             c.set(cell, CellClass::Solid);
@@ -58,15 +54,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     let mut particles = Particles::default();
     particles.seed_cells(&dims, &initial_fluid_cells(&scene), scene.particles_per_cell, scene.seed, [0.0; 3]);
     let method = scene.method;
-    let state = SimState::new(
-        solids,
-        tensors,
-        particles,
-        scene.dt,
-        scene.density,
-        scene.particles_per_cell,
-        method.uses_edges(),
-    );
+    let state = SimState::new(solids, tensors, particles, scene.dt, scene.density, scene.particles_per_cell, method.uses_edges());
     let emitters: Vec<Emitter> = scene
         .emitters
         .iter()

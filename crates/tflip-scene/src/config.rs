@@ -93,7 +93,6 @@ pub struct ProjectionSection {
     pub warm_start: bool,
 }
 
-
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EffectsSection {
@@ -155,14 +154,37 @@ pub struct TensorSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TensorRule {
-    Uniform { tensor: TensorSpec, #[serde(default)] region: Option<String> },
-    Box { min: [i64; 3], max: [i64; 3], tensor: TensorSpec, #[serde(default)] region: Option<String> },
-    Layer { axis: String, index: i64, tensor: TensorSpec, #[serde(default)] region: Option<String> },
+    Uniform {
+        tensor: TensorSpec,
+        #[serde(default)]
+        region: Option<String>,
+    },
+    Box {
+        min: [i64; 3],
+        max: [i64; 3],
+        tensor: TensorSpec,
+        #[serde(default)]
+        region: Option<String>,
+    },
+    Layer {
+        axis: String,
+        index: i64,
+        tensor: TensorSpec,
+        #[serde(default)]
+        region: Option<String>,
+    },
     /// §5.1.3, eq. 5.1: planar tensors (λ1 = λ2 = 1, λ3) on the paraboloid, e3 = its normal.
     Paraboloid { lambda3: f64 },
     /// §5.2.2: linear tensors around the vertical axis through `centre` (cells), e1 tangent,
     /// e2 radial, e3 = z, for `k_min ≤ k ≤ k_max`.
-    Circular { centre: [f64; 2], k_min: i64, k_max: i64, eigenvalues: [f64; 3], #[serde(default)] region: Option<String> },
+    Circular {
+        centre: [f64; 2],
+        k_min: i64,
+        k_max: i64,
+        eigenvalues: [f64; 3],
+        #[serde(default)]
+        region: Option<String>,
+    },
     /// §5.1.4: isotropic `background` for `k_min ≤ k ≤ k_max`, crossed by `count` straight
     /// tubes of isotropic 1 with `radius` (cells), polar angles in [angle_min, angle_max]
     /// degrees from z, placed by `seed`.
@@ -289,7 +311,12 @@ impl Scene {
         if r.steps > limits::TOTAL_STEPS {
             return Err(v.err(
                 "time.frames",
-                format!("{frames} frames of up to {} steps are {} steps; expected at most {}", self.steps_per_frame(), r.steps, limits::TOTAL_STEPS),
+                format!(
+                    "{frames} frames of up to {} steps are {} steps; expected at most {}",
+                    self.steps_per_frame(),
+                    r.steps,
+                    limits::TOTAL_STEPS
+                ),
             ));
         }
         let limit = memory_limit();
@@ -373,9 +400,7 @@ pub fn memory_limit() -> u64 {
     std::fs::read_to_string("/proc/meminfo")
         .ok()
         .and_then(|m| {
-            m.lines()
-                .find_map(|l| l.strip_prefix("MemAvailable:"))
-                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            m.lines().find_map(|l| l.strip_prefix("MemAvailable:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
         })
         .map(|kb| kb * 1024)
         .unwrap_or(8 << 30)
@@ -547,9 +572,7 @@ impl SceneFile {
         let tensor_advection_reading = match fx.tensor_advection_reading.as_deref() {
             None | Some("path") => tflip_sim::advection::Reading::Path,
             Some("acceleration") => tflip_sim::advection::Reading::Acceleration,
-            Some(o) => {
-                return Err(v.err("effects.tensor_advection_reading", format!("expected \"path\" or \"acceleration\", got '{o}'")))
-            }
+            Some(o) => return Err(v.err("effects.tensor_advection_reading", format!("expected \"path\" or \"acceleration\", got '{o}'"))),
         };
         if fx.tensor_advection_reading.is_some() && !fx.tensor_advection {
             return Err(v.err("effects.tensor_advection_reading", "only meaningful with effects.tensor_advection = true"));

@@ -36,8 +36,7 @@ impl std::error::Error for SceneError {}
 /// Read, parse and validate a scene file.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| SceneError { file: file.clone(), key: String::new(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError { file: file.clone(), key: String::new(), message: e.to_string() })?;
     parse(&text, &file)
 }
 

@@ -82,24 +82,13 @@ impl Deflection {
         for v in m.iter_mut() {
             *v *= inv;
         }
-        [
-            m[0] * u[0] + m[3] * u[1] + m[4] * u[2],
-            m[3] * u[0] + m[1] * u[1] + m[5] * u[2],
-            m[4] * u[0] + m[5] * u[1] + m[2] * u[2],
-        ]
+        [m[0] * u[0] + m[3] * u[1] + m[4] * u[2], m[3] * u[0] + m[1] * u[1] + m[5] * u[2], m[4] * u[0] + m[5] * u[1] + m[2] * u[2]]
     }
 }
 
 /// Advect all particles through `vel` for `dt`. `deflection = None` is the plain RK3.
 /// `general` forces the general deflection code everywhere (for testing the cheap path).
-pub fn advect(
-    p: &mut Particles,
-    vel: &StaggeredVelocity,
-    solids: &CellClasses,
-    dt: f64,
-    deflection: Option<&Deflection>,
-    general: bool,
-) {
+pub fn advect(p: &mut Particles, vel: &StaggeredVelocity, solids: &CellClasses, dt: f64, deflection: Option<&Deflection>, general: bool) {
     let dims: GridDims = solids.dims;
     let hi = [dims.nx, dims.ny, dims.nz].map(|n| n as f64 * dims.h);
     let margin = 1e-9 * dims.h;

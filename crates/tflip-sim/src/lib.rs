@@ -8,8 +8,8 @@ pub mod emitter;
 pub mod forces;
 pub mod particles;
 mod pipeline;
-pub mod stages;
 pub mod rng;
+pub mod stages;
 pub mod surface;
 pub mod transfer;
 

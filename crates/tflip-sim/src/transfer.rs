@@ -76,8 +76,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, with_e
         let mut slabs: Vec<Vec<&mut [Acc]>> = ids.iter().map(|_| Vec::with_capacity(jobs.len())).collect();
         for (job, a) in jobs.iter().zip(acc.iter_mut()) {
             let planes = job.lattice.shape[2];
-            let ranges: Vec<(usize, usize)> =
-                ids.iter().map(|&b| ((2 * b).saturating_sub(1), (2 * b + 3).min(planes))).collect();
+            let ranges: Vec<(usize, usize)> = ids.iter().map(|&b| ((2 * b).saturating_sub(1), (2 * b + 3).min(planes))).collect();
             for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, job.lattice.plane(), &ranges)) {
                 slab.push(chunk);
             }
