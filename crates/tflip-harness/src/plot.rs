@@ -2,6 +2,20 @@
 //! the accuracy-versus-time front.
 use plotters::prelude::*;
 use std::path::Path;
+use std::sync::Once;
+
+/// The font every plot's text uses, bundled (DejaVu Sans, fonts/DejaVuSans-LICENSE.txt) so
+/// that plots need no system font library.
+const FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
+
+fn register_font() -> Result<(), String> {
+    static ONCE: Once = Once::new();
+    let mut res = Ok(());
+    ONCE.call_once(|| {
+        res = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).map_err(|_| "the bundled font is invalid".to_string());
+    });
+    res
+}
 
 /// One named series of (x, y) points.
 pub struct Series {
@@ -19,6 +33,7 @@ pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &
     if !x0.is_finite() || !y0.is_finite() {
         return Err(format!("{}: nothing to plot", path.display()));
     }
+    register_font()?;
     let draw = |target: &Path| -> Result<(), String> {
         let root = BitMapBackend::new(target, (900, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
@@ -54,6 +69,7 @@ pub fn log_scatter(path: &Path, title: &str, xlabel: &str, ylabel: &str, series:
     }
     let (x0, x1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let (y0, y1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    register_font()?;
     let draw = |target: &Path| -> Result<(), String> {
         let root = BitMapBackend::new(target, (900, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
