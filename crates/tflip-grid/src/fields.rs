@@ -24,6 +24,7 @@ impl FaceField {
         let face_u = Axis::ALL.map(|a| vec![0.0; Self::shape_of(&dims, a).iter().product()]);
         FaceField { dims, face_u }
     }
+    #[inline]
     pub fn shape_of(dims: &GridDims, a: Axis) -> [usize; 3] {
         Lattice::faces(dims, a).shape
     }
@@ -68,6 +69,7 @@ impl EdgeField {
         });
         EdgeField { dims, edge_u }
     }
+    #[inline]
     pub fn shape_of(dims: &GridDims, e: Axis) -> [usize; 3] {
         Lattice::edges(dims, e).shape
     }

@@ -47,21 +47,25 @@ pub struct Lattice {
 
 impl Lattice {
     /// The lattice with offset ½ on the axes marked `half`.
+    #[inline]
     pub fn new(dims: &GridDims, half: [bool; 3]) -> Self {
         let n = dims.n();
         Lattice { shape: [0, 1, 2].map(|d| n[d] + (!half[d]) as usize), half, h: dims.h }
     }
     /// Cell centres.
+    #[inline]
     pub fn cells(dims: &GridDims) -> Self {
         Self::new(dims, [true; 3])
     }
     /// Faces normal to `a` (the MAC samples of component `a`).
+    #[inline]
     pub fn faces(dims: &GridDims, a: Axis) -> Self {
         let mut half = [true; 3];
         half[a.index()] = false;
         Self::new(dims, half)
     }
     /// Edges parallel to `e` (chapter 4's samples of the two other components).
+    #[inline]
     pub fn edges(dims: &GridDims, e: Axis) -> Self {
         let mut half = [false; 3];
         half[e.index()] = true;

@@ -179,10 +179,12 @@ impl Point {
     }
     /// The terms of [`Point::tensor`]: each non-solid incident cell with its weight
     /// `1 / (number of them)` (the one definition the adjoint differentiates).
+    #[inline]
     pub fn tensor_terms(&self, ctx: &impl CellView, mut f: impl FnMut(Cell, f64)) {
         let (cells, n) = self.incident();
-        let m = cells[..n].iter().filter(|c| !ctx.solid(**c)).count();
-        for c in cells[..n].iter().filter(|c| !ctx.solid(**c)) {
+        let open: [bool; 4] = std::array::from_fn(|i| i < n && !ctx.solid(cells[i]));
+        let m = open.iter().filter(|o| **o).count();
+        for (c, _) in cells.iter().zip(open).filter(|(_, o)| *o) {
             f(*c, 1.0 / m as f64);
         }
     }
