@@ -528,3 +528,29 @@ fn tensor_advection_readings_on_a_uniform_gain() {
         assert!(p.x.iter().filter(|x| inner(x)).count() > 100);
     }
 }
+
+/// The sweep's volume: particles stand for min(n, per cell) / per cell of their cell, so the
+/// seeded block is its own volume, spreading particles thinner keeps it, crowding loses it.
+#[test]
+fn liquid_volume_counts_rest_density_at_most() {
+    use tflip::grid::GridDims;
+    use tflip::sim::particles::{liquid_volume, Particles};
+    let dims = GridDims::new([8, 6, 6], 0.5);
+    let cells: Vec<[i64; 3]> = (1..4).flat_map(|k| (1..4).flat_map(move |j| (1..4).map(move |i| [i, j, k]))).collect();
+    let mut p = Particles::default();
+    p.seed_cells(&dims, &cells, 8, 3, [0.0; 3]);
+    assert_eq!(liquid_volume(&dims, &p, 8), 27.0 * 0.125);
+    // Half the particles moved to another cell each: still the same volume (thinner, not less).
+    let mut spread = p.clone();
+    for (_, x) in spread.x.iter_mut().enumerate().filter(|(n, _)| n % 2 == 0) {
+        x[0] += 1.5; // three cells along x: cells 4..=6, inside the grid
+    }
+    assert!((liquid_volume(&dims, &spread, 8) - 27.0 * 0.125).abs() < 1e-12);
+    // All particles of two cells crowded into one: one cell's volume is lost.
+    let mut crowd = p.clone();
+    let target = crowd.x[0];
+    for x in crowd.x.iter_mut().skip(8).take(8) {
+        *x = target;
+    }
+    assert_eq!(liquid_volume(&dims, &crowd, 8), 26.0 * 0.125);
+}

@@ -1,6 +1,8 @@
 //! What accuracy costs in time: a scene run under method × solver × tolerance × resolution,
 //! each timed per step and scored by the divergence it leaves, its pressure's distance from
-//! a direct LU solve of the same systems, and the volume drift (fluid cells against start).
+//! a direct LU solve of the same systems, and the volume drift: the liquid volume the
+//! particles stand for (`particles::liquid_volume`, rest density capped per cell) against the
+//! start; the drift of the fluid-cell count is kept beside it (it grows as a body spreads).
 use crate::plot::Series;
 use std::fmt::Write;
 use std::sync::Arc;
@@ -20,7 +22,11 @@ pub struct SweepPoint {
     pub seconds_per_step: Option<f64>,
     pub max_div: f64,
     pub pressure_distance: f64,
+    /// Relative change of [`tflip_sim::particles::liquid_volume`] over the run.
     pub volume_drift: f64,
+    /// Relative change of the number of fluid cells (not a volume: it grows as a body spreads).
+    #[serde(default)]
+    pub cell_drift: f64,
     pub iterations: f64,
     pub error: Option<String>,
 }
@@ -55,6 +61,9 @@ pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, us
                     let mut sim = tflip_scene::build_with_solver(s, Box::new(checked.clone()));
                     let cells = sim.state.classes.dims.num_cells();
                     let fluid0 = sim.state.fluid_cells() as f64;
+                    let ppc = sim.scene.particles_per_cell;
+                    let dims = sim.state.classes.dims;
+                    let volume0 = tflip_sim::particles::liquid_volume(&dims, &sim.state.particles, ppc);
                     let (mut max_div, mut its, mut err) = (0.0f64, 0.0, None);
                     let t0 = Instant::now();
                     for _ in 0..spec.steps {
@@ -81,7 +90,8 @@ pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, us
                         seconds_per_step: err.is_none().then(|| elapsed / spec.steps as f64),
                         max_div,
                         pressure_distance: d.iter().copied().fold(0.0, f64::max),
-                        volume_drift: sim.state.fluid_cells() as f64 / fluid0 - 1.0,
+                        volume_drift: tflip_sim::particles::liquid_volume(&dims, &sim.state.particles, ppc) / volume0 - 1.0,
+                        cell_drift: sim.state.fluid_cells() as f64 / fluid0 - 1.0,
                         iterations: its / spec.steps as f64,
                         error: err,
                     });
@@ -96,13 +106,13 @@ pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, us
 pub fn markdown(points: &[SweepPoint], scene: &str, steps: usize) -> String {
     let mut s = format!(
         "Sweep of `{scene}`, {steps} steps per configuration; s/step excludes the reference LU solves.\n\n\
-         | scale | cells | method | solver | tolerance | s/step | max abs(div) | pressure vs LU (max rel.) | volume drift | mean iterations |\n|---|---|---|---|---|---|---|---|---|---|\n"
+         | scale | cells | method | solver | tolerance | s/step | max abs(div) | pressure vs LU (max rel.) | volume drift | fluid-cell drift | mean iterations |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for p in points {
         let t = p.seconds_per_step.map_or_else(|| format!("failed: {}", p.error.as_deref().unwrap_or("")), |t| format!("{t:.4}"));
         writeln!(
             s,
-            "| {} | {} | {} | {} | {:.0e} | {t} | {:.2e} | {:.2e} | {:+.2}% | {:.1} |",
+            "| {} | {} | {} | {} | {:.0e} | {t} | {:.2e} | {:.2e} | {:+.2}% | {:+.2}% | {:.1} |",
             p.scale,
             p.cells,
             p.method,
@@ -111,6 +121,7 @@ pub fn markdown(points: &[SweepPoint], scene: &str, steps: usize) -> String {
             p.max_div,
             p.pressure_distance,
             100.0 * p.volume_drift,
+            100.0 * p.cell_drift,
             p.iterations
         )
         .unwrap();
@@ -152,6 +163,7 @@ mod tests {
             max_div: 1e-9,
             pressure_distance: dist,
             volume_drift: 0.015,
+            cell_drift: 0.2,
             iterations: 3.0,
             error: t.is_none().then(|| "no convergence".to_string()),
         }
@@ -173,7 +185,7 @@ mod tests {
         assert_eq!(s[0].points, [(0.1, 1e-18)]);
         assert_eq!(s[1].points, [(0.2, 1e-9), (0.4, 1e-12)]);
         let md = markdown(&pts, "x.toml", 5);
-        assert!(md.contains("failed: no convergence") && md.contains("+1.50%"), "{md}");
+        assert!(md.contains("failed: no convergence") && md.contains("+1.50% | +20.00%"), "{md}");
         assert_eq!(md.lines().filter(|l| l.starts_with("| 1 |")).count(), 4);
     }
 }

@@ -52,6 +52,22 @@ pub fn cell_of(x: [f64; 3], h: f64) -> Cell {
     x.map(|v| tflip_grid::layout::floor_i64(v / h))
 }
 
+/// The liquid volume the particles stand for, m³: each cell holds `min(n, per_cell) / per_cell`
+/// of its volume (n particles, `per_cell` at rest density). Constant while particles keep at
+/// most their rest density; it falls where they crowd (the volume FLIP loses), and, unlike a
+/// count of fluid cells, does not grow when a body spreads into thin layers.
+pub fn liquid_volume(dims: &GridDims, particles: &Particles, per_cell: usize) -> f64 {
+    let mut count = vec![0usize; dims.num_cells()];
+    for x in &particles.x {
+        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
+            count[i] += 1;
+        }
+    }
+    let per = per_cell.max(1);
+    // Sum whole cells (integers) first: the result does not depend on any order.
+    count.iter().map(|&n| n.min(per)).sum::<usize>() as f64 / per as f64 * dims.h.powi(3)
+}
+
 /// Fluid where a particle is (and the cell is not solid), empty elsewhere, solid kept.
 pub fn classify(solids: &CellClasses, particles: &Particles) -> CellClasses {
     let dims = solids.dims;
