@@ -188,12 +188,6 @@ pub fn run(a: RunArgs) -> Result<(), String> {
         if frames <= start {
             return Err(format!("{}: the run already has {start} frames; give --frames above that to continue", dir.display()));
         }
-        // Frames after the checkpoint are from the killed run: they are written again.
-        for f in run_files(dir)? {
-            if frame_number(&f).is_some_and(|n| n > start) || f.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp-")) {
-                remove(&f)?;
-            }
-        }
         let csv = MetricsCsv::resume(&dir.join("metrics.csv"), st.csv_bytes)?;
         let writer = if opts.vtk {
             let w = FrameWriter::resume(dir, opts.output, st.particles, st.grid);
@@ -205,6 +199,14 @@ pub fn run(a: RunArgs) -> Result<(), String> {
         } else {
             None
         };
+        // Frames after the checkpoint are from the killed run: they are written again. The
+        // indices above already list only the checkpoint's frames, so this never leaves a
+        // listed frame missing.
+        for f in run_files(dir)? {
+            if frame_number(&f).is_some_and(|n| n > start) || f.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp-")) {
+                remove(&f)?;
+            }
+        }
         eprintln!("tflip run: resuming {} at frame {start} (step {}) from {}", scene.name, state.step, cp.display());
         (dir.clone(), opts, start, csv, writer)
     } else {
@@ -221,7 +223,9 @@ pub fn run(a: RunArgs) -> Result<(), String> {
                     out.display()
                 ));
             }
-            for f in &old {
+            // The indices first: a kill half-way leaves no index listing a removed frame.
+            let index = |f: &PathBuf| f.extension().is_some_and(|e| e == "pvd");
+            for f in old.iter().filter(|f| index(f)).chain(old.iter().filter(|f| !index(f))) {
                 remove(f)?;
             }
         }
