@@ -10,6 +10,7 @@
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use tflip_io::atomic::write_atomic;
 use tflip_ops::OpContext;
 use tflip_projection::{assemble, divergence_field, neumann_to_solid};
 use tflip_scene::Simulation;
@@ -24,11 +25,6 @@ pub struct ExportArgs {
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
-}
-
-/// Write `text` to `path` atomically ([`tflip_io::atomic::write_atomic`]).
-pub fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
-    Ok(tflip_io::atomic::write_atomic(path, text)?)
 }
 
 /// Write a system as `matrix.mtx`, `rhs.mtx`, `unknown_cell.txt` and `system.json` in `dir`
@@ -60,7 +56,7 @@ pub fn write_system(
     write_atomic(&dir.join("rhs.mtx"), &rhs)?;
     let cells: String = sys.unknown_cell.iter().map(|c| format!("{c}\n")).collect();
     write_atomic(&dir.join("unknown_cell.txt"), &cells)?;
-    write_atomic(&dir.join("system.json"), &format!("{meta:#}\n"))
+    Ok(write_atomic(&dir.join("system.json"), format!("{meta:#}\n"))?)
 }
 
 pub fn run(a: ExportArgs) -> Result<(), String> {

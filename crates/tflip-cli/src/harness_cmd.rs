@@ -1,10 +1,10 @@
 //! `tflip table1`, `tflip divergence-history`, `tflip audit`.
-use crate::export_cmd::write_atomic;
 use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
 use tflip_harness::shard::Shard;
 use tflip_harness::{audit, history, machine, plot, sweep, table1};
+use tflip_io::atomic::write_atomic;
 use tflip_linsolve::SolverKind;
 use tflip_ops::Method;
 
@@ -51,7 +51,7 @@ pub fn table1(a: Table1Args) -> Result<(), String> {
         write_atomic(&p, &md)?;
     }
     if let Some(p) = a.json {
-        write_atomic(&p, &table1::to_json(&rows, &machine::description()))?;
+        write_atomic(&p, table1::to_json(&rows, &machine::description()))?;
     }
     Ok(())
 }
@@ -184,7 +184,7 @@ fn write_sweep(out: &std::path::Path, points: &[sweep::SweepPoint], scene: &str,
     let md = sweep::markdown(points, scene, steps);
     write_atomic(&out.join("sweep.md"), &md)?;
     let json = serde_json::json!({ "scene": scene, "steps": steps, "points": points });
-    write_atomic(&out.join("sweep.json"), &format!("{json:#}\n"))?;
+    write_atomic(&out.join("sweep.json"), format!("{json:#}\n"))?;
     plot::log_scatter(
         &out.join("pareto.png"),
         &format!("accuracy against time: {scene}"),

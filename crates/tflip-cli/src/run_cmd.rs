@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tflip_io::checkpoint::{self, OutputState};
 use tflip_io::csv::MetricsCsv;
-use tflip_io::frame::{is_run_file, FrameWriter, OutputOptions};
+use tflip_io::frame::{frame_of, is_run_file, is_temporary, FrameWriter, OutputOptions};
 use tflip_io::vtk::{Compression, Encoding, Precision};
 use tflip_scene::Simulation;
 
@@ -129,13 +129,6 @@ fn run_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
     Ok(v)
 }
 
-/// Frame number of a frame file (`particles_00012.vtu` → 12).
-fn frame_number(p: &Path) -> Option<usize> {
-    let name = p.file_name()?.to_str()?;
-    let rest = name.strip_prefix("particles_").or_else(|| name.strip_prefix("grid_"))?;
-    rest.split('.').next()?.parse().ok()
-}
-
 fn remove(p: &Path) -> Result<(), String> {
     std::fs::remove_file(p).map_err(|e| format!("{}: cannot remove: {e}", p.display()))
 }
@@ -203,7 +196,8 @@ pub fn run(a: RunArgs) -> Result<(), String> {
         // indices above already list only the checkpoint's frames, so this never leaves a
         // listed frame missing.
         for f in run_files(dir)? {
-            if frame_number(&f).is_some_and(|n| n > start) || f.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp-")) {
+            let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            if frame_of(&name).is_some_and(|n| n > start) || is_temporary(&name) {
                 remove(&f)?;
             }
         }

@@ -36,13 +36,32 @@ pub struct FrameWriter {
 /// File names a run writes into its folder (frames, indices, tensor field, metrics,
 /// checkpoint): what `--overwrite` removes and what marks a folder as holding a run.
 pub fn is_run_file(name: &str) -> bool {
-    let frame = |p: &str, ext: &str| {
-        name.strip_prefix(p).and_then(|r| r.strip_suffix(ext)).is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
-    };
-    frame("particles_", ".vtu")
-        || frame("grid_", ".vti")
+    frame_of(name).is_some()
         || matches!(name, "particles.pvd" | "grid.pvd" | "tensor.vti" | "metrics.csv" | "checkpoint.bin")
-        || (name.starts_with('.') && name.contains(".tmp-"))
+        || is_temporary(name)
+}
+
+/// A temporary file of [`crate::atomic`] (left behind only by a killed run).
+pub fn is_temporary(name: &str) -> bool {
+    name.starts_with('.') && name.contains(".tmp-")
+}
+
+/// The frame files' names: `particles_NNNNN.vtu` and `grid_NNNNN.vti`.
+fn particles_file(frame: usize) -> String {
+    format!("particles_{frame:05}.vtu")
+}
+fn grid_file(frame: usize) -> String {
+    format!("grid_{frame:05}.vti")
+}
+
+/// The frame number of a frame file's name, `None` for any other name.
+pub fn frame_of(name: &str) -> Option<usize> {
+    let digits = |p: &str, ext: &str| name.strip_prefix(p).and_then(|r| r.strip_suffix(ext));
+    let d = digits("particles_", ".vtu").or_else(|| digits("grid_", ".vti"))?;
+    if d.is_empty() || !d.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    d.parse().ok()
 }
 
 impl FrameWriter {
@@ -67,10 +86,10 @@ impl FrameWriter {
     /// Write frame `frame` of `state`; returns the bytes written.
     pub fn write(&mut self, frame: usize, state: &SimState, method: Method) -> Result<u64, String> {
         let mut bytes = 0;
-        let pf = format!("particles_{frame:05}.vtu");
+        let pf = particles_file(frame);
         bytes += vtk::write_particles(&self.dir.join(&pf), &state.particles, self.opts.encoding)?;
         let with_grid = self.opts.grid_every > 0 && self.written_frames.is_multiple_of(self.opts.grid_every);
-        let gf = format!("grid_{frame:05}.vti");
+        let gf = grid_file(frame);
         if with_grid {
             let ctx = OpContext::new(&state.classes, &state.tensors);
             let n = state.classes.dims.num_cells();

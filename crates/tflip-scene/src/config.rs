@@ -288,7 +288,7 @@ impl Scene {
         let cells = self.size.iter().map(|&v| v as u128).product::<u128>();
         let ppc = self.particles_per_cell as u128;
         let blocks: u128 = self.blocks.iter().map(|b| (0..3).map(|d| (b.max[d] - b.min[d]).max(0) as u128).product::<u128>() * ppc).sum();
-        let steps = (frames as f64 / (self.fps * self.dt)).ceil().max(frames as f64).min(1e30) as u128;
+        let steps = self.frame_step(frames) as u128;
         let t_run = steps as f64 * self.dt;
         let emitted: f64 = self.emitters.iter().map(|e| ((e.end.min(t_run) - e.start).max(0.0) * e.rate).ceil() + 1.0).sum();
         let emitted = if emitted.is_finite() && emitted < 1e30 { emitted as u128 } else { u128::MAX / 4 };
