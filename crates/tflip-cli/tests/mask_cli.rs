@@ -109,14 +109,8 @@ fn mutated_tensor_files_give_weights_or_errors_never_crashes() {
         "5e-324",
         "123456789012345678901234567890",
     ];
-    let mut state = 0x2026_1213u64;
-    let mut next = move || {
-        state = state.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        z ^ (z >> 31)
-    };
+    let mut rng = tflip_sim::rng::Rng::new(0x2026_1213);
+    let mut next = move || rng.next_u64();
     let (mut ok_n, mut err_n) = (0, 0);
     for case in 0..cases {
         let mut t = if next() % 2 == 0 { flat.clone() } else { nested.clone() };
