@@ -83,10 +83,11 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
         stages.push(Box::new(Gravity(g)));
     }
     if let Some(r) = &scene.radial {
-        stages.push(Box::new(Radial { centre: r.centre.map(|v| v * scene.h), strength: r.strength }));
+        let field = tflip_sim::forces::radial_field(r.centre.map(|v| v * scene.h), r.strength);
+        stages.push(Box::new(Radial(tflip_sim::forces::SampledAcceleration::new(&state.solids.dims, state.with_edges, field))));
     }
     if emitters.iter().any(|e| e.acceleration != [0.0; 3]) {
-        stages.push(Box::new(EmitterPush(emitters)));
+        stages.push(Box::new(EmitterPush::new(emitters, &state.solids.dims, state.with_edges)));
     }
     if scene.surface_condition {
         match method {

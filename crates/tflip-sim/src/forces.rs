@@ -1,5 +1,5 @@
 //! External accelerations applied to the grid velocities (step 5 of §3.4 / §4.3).
-use tflip_grid::layout::velocity_components;
+use tflip_grid::layout::{velocity_components, Storage};
 use tflip_grid::{Axis, CellClass, CellClasses, StaggeredVelocity};
 
 /// Add `dt · a(x)` to every stored component, `a` an acceleration field (m/s²).
@@ -12,6 +12,32 @@ pub fn add_acceleration(vel: &mut StaggeredVelocity, dt: f64, a: impl Fn([f64; 3
     }
 }
 
+/// A static acceleration field (m/s²) sampled once at every stored component: the forces of
+/// §5.2.1 and of the emitters are fixed in space, so a step is one multiply-add per sample
+/// instead of a position, the field and a component pick ([`add_acceleration`], which
+/// gives the same bits).
+pub struct SampledAcceleration {
+    comps: Vec<(Storage, Vec<f64>)>,
+}
+
+impl SampledAcceleration {
+    pub fn new(dims: &tflip_grid::GridDims, with_edges: bool, a: impl Fn([f64; 3]) -> [f64; 3] + Sync) -> Self {
+        let comps = velocity_components(dims, with_edges)
+            .into_iter()
+            .map(|c| (c.storage, (0..c.lattice.len()).map(|idx| a(c.lattice.position(idx))[c.comp.index()]).collect()))
+            .collect();
+        SampledAcceleration { comps }
+    }
+    /// `u += dt · a` at every sample.
+    pub fn apply(&self, vel: &mut StaggeredVelocity, dt: f64) {
+        for (storage, a) in &self.comps {
+            let u = vel.component_mut(*storage);
+            assert_eq!(u.len(), a.len(), "acceleration sampled on another layout");
+            u.iter_mut().zip(a).for_each(|(u, a)| *u += dt * a);
+        }
+    }
+}
+
 /// Gravity, m/s² (a uniform [`add_acceleration`], without evaluating positions).
 pub fn gravity(vel: &mut StaggeredVelocity, dt: f64, g: [f64; 3]) {
     for c in velocity_components(&vel.faces.dims, vel.edges.is_some()) {
@@ -20,9 +46,9 @@ pub fn gravity(vel: &mut StaggeredVelocity, dt: f64, g: [f64; 3]) {
     }
 }
 
-/// A radial acceleration of magnitude `strength` (m/s²) towards `centre` (m) (§5.2.1).
-pub fn radial(vel: &mut StaggeredVelocity, dt: f64, centre: [f64; 3], strength: f64) {
-    add_acceleration(vel, dt, |x| {
+/// The radial acceleration field of magnitude `strength` (m/s²) towards `centre` (m) (§5.2.1).
+pub fn radial_field(centre: [f64; 3], strength: f64) -> impl Fn([f64; 3]) -> [f64; 3] + Sync {
+    move |x| {
         let d = [centre[0] - x[0], centre[1] - x[1], centre[2] - x[2]];
         let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         if n < 1e-12 {
@@ -30,7 +56,7 @@ pub fn radial(vel: &mut StaggeredVelocity, dt: f64, centre: [f64; 3], strength: 
         } else {
             d.map(|v| strength * v / n)
         }
-    });
+    }
 }
 
 /// The push of §5.1.4, "uma pressão de 100 N/face imposta nas células superiores", as a
@@ -83,4 +109,33 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tflip_grid::GridDims;
+
+    /// The sampled field adds the same bits as evaluating the field at every step.
+    #[test]
+    fn sampled_acceleration_is_add_acceleration() {
+        let dims = GridDims::new([5, 4, 6], 0.7);
+        for with_edges in [false, true] {
+            let mut a = StaggeredVelocity::zeros(dims, with_edges);
+            for c in velocity_components(&dims, with_edges) {
+                for (i, u) in a.component_mut(c.storage).iter_mut().enumerate() {
+                    *u = ((i * 7919) % 101) as f64 * 0.013 - 0.6;
+                }
+            }
+            let (mut b, orig) = (a.clone(), a.clone());
+            let field = radial_field([1.3, 0.2, 2.9], 9.81);
+            add_acceleration(&mut a, 0.01, &field);
+            SampledAcceleration::new(&dims, with_edges, &field).apply(&mut b, 0.01);
+            for c in velocity_components(&dims, with_edges) {
+                let (x, y) = (a.component(c.storage), b.component(c.storage));
+                assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()), "{:?}", c.storage);
+                assert!(x.iter().zip(orig.component(c.storage)).any(|(p, o)| p != o), "the field adds nothing");
+            }
+        }
+    }
 }

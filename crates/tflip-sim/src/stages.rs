@@ -97,17 +97,15 @@ impl Stage for Gravity {
     }
 }
 
-/// Step 5: radial acceleration towards a point (§5.2.1).
-pub struct Radial {
-    pub centre: [f64; 3],
-    pub strength: f64,
-}
+/// Step 5: radial acceleration towards a point (§5.2.1), sampled once
+/// ([`forces::SampledAcceleration`] of [`forces::radial_field`]).
+pub struct Radial(pub forces::SampledAcceleration);
 impl Stage for Radial {
     fn name(&self) -> &'static str {
         "radial-force"
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        forces::radial(&mut s.vel, s.dt, self.centre, self.strength);
+        self.0.apply(&mut s.vel, s.dt);
         Ok(())
     }
 }
@@ -132,15 +130,28 @@ impl Stage for TopPush {
     }
 }
 
-/// Step 5: the emitters' force inside their regions while active.
-pub struct EmitterPush(pub Vec<Emitter>);
+/// Step 5: the emitters' force inside their regions while active, each sampled once.
+pub struct EmitterPush(pub Vec<(Emitter, forces::SampledAcceleration)>);
+impl EmitterPush {
+    pub fn new(emitters: Vec<Emitter>, dims: &tflip_grid::GridDims, with_edges: bool) -> Self {
+        EmitterPush(
+            emitters
+                .into_iter()
+                .map(|e| {
+                    let a = forces::SampledAcceleration::new(dims, with_edges, |x| if e.contains(x) { e.acceleration } else { [0.0; 3] });
+                    (e, a)
+                })
+                .collect(),
+        )
+    }
+}
 impl Stage for EmitterPush {
     fn name(&self) -> &'static str {
         "emitter-force"
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        for e in self.0.iter().filter(|e| e.active(s.time)) {
-            forces::add_acceleration(&mut s.vel, s.dt, |x| if e.contains(x) { e.acceleration } else { [0.0; 3] });
+        for (_, a) in self.0.iter().filter(|(e, _)| e.active(s.time)) {
+            a.apply(&mut s.vel, s.dt);
         }
         Ok(())
     }
