@@ -170,6 +170,33 @@ fn identity_shortcuts_match_the_general_code() {
     assert!(a.x != s.particles.x, "the test must move particles");
 }
 
+/// The mask cache the simulator assembles through gives the general assembly's matrix bit
+/// for bit, for every method, at steps whose fluid cells (and so the neighbourhoods) change,
+/// with solids, walls and anisotropic tensors; and it is used (it holds fewer masks than the
+/// rows it served).
+#[test]
+fn cached_masks_give_the_assembled_matrix() {
+    use tflip::ops::{Method, OpContext};
+    use tflip::projection::{assemble_cached, assemble_with, AssemblyOptions, MaskCache};
+    for method in [Method::FaceEdge, Method::FacesOnly, Method::FACE, Method::Isotropic] {
+        let mut sim = build(&scene_text("face-edge", FULL, ANISO));
+        let mut cache = MaskCache::new(method);
+        let mut rows = 0;
+        for step in 0..6 {
+            run(&mut sim, 2);
+            let s = &sim.state;
+            let ctx = OpContext::new(&s.classes, &s.tensors);
+            let cached = assemble_cached(method, &ctx, &mut cache).matrix;
+            let general = assemble_with(method, &ctx, AssemblyOptions { identity_shortcut: false }).matrix;
+            assert_eq!(cached.row_ptr, general.row_ptr, "{method} step {step}");
+            assert_eq!(cached.col_idx, general.col_idx, "{method} step {step}");
+            assert!(cached.vals.iter().zip(&general.vals).all(|(a, b)| a.to_bits() == b.to_bits()), "{method} step {step}: values differ");
+            rows += cached.nrows;
+        }
+        assert!(cache.len() < rows / 2, "{method}: {} masks cached for {rows} rows", cache.len());
+    }
+}
+
 /// Each mistake gives an error naming the key and what was expected.
 #[test]
 fn bad_scene_files_give_the_intended_errors() {

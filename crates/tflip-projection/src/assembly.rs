@@ -1,5 +1,7 @@
 //! T-Poisson assembly on fluid cells (eqs. 3.11–3.12, 4.9 with 3.16–3.17, 4.10–4.11).
 use rayon::prelude::*;
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 use tflip_grid::{offset, CellClass};
 use tflip_linsolve::CsrMatrix;
 use tflip_ops::mask::{cell_mask, fold_boundary, local_offset};
@@ -68,10 +70,6 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
         cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
     });
     let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
-    let mut cell_unknown = vec![usize::MAX; dims.num_cells()];
-    for (u, &c) in unknown_cell.iter().enumerate() {
-        cell_unknown[c] = u;
-    }
     let masks: Vec<[f64; 27]> = unknown_cell
         .par_iter()
         .map(|&ci| {
@@ -84,12 +82,22 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
             fold_boundary(&cell_mask(method, ctx, c), ctx, c)
         })
         .collect();
+    build(ctx, unknown_cell, &masks)
+}
+
+/// The CSR matrix of the fluid cells' folded masks (rows in `unknown_cell` order).
+fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoissonSystem {
+    let dims = ctx.dims;
+    let mut cell_unknown = vec![usize::MAX; dims.num_cells()];
+    for (u, &c) in unknown_cell.iter().enumerate() {
+        cell_unknown[c] = u;
+    }
     let n = unknown_cell.len();
     let mut row_ptr = Vec::with_capacity(n + 1);
     let mut col_idx = Vec::with_capacity(19 * n);
     let mut vals = Vec::with_capacity(19 * n);
     row_ptr.push(0);
-    for (&ci, m) in unknown_cell.iter().zip(&masks) {
+    for (&ci, m) in unknown_cell.iter().zip(masks) {
         let c = dims.cell(ci);
         // Visit offsets with dk slowest and di fastest: increasing cell (and unknown) index.
         for &i in &BY_CELL_INDEX {
@@ -113,4 +121,145 @@ fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
         let nb = offset(c, local_offset(i));
         ctx.classes.get(nb) == CellClass::Fluid && ctx.tensors.get(nb).eq(&nalgebra::Matrix3::identity())
     })
+}
+
+/// The masks an assembly has computed, for the next assemblies on the same tensor field.
+///
+/// A cell's folded mask is a function of the method, `h`, and the classes and tensors of its
+/// 3x3x3 block only: [`cell_mask`] of a consistent method runs on a copy of that block
+/// ([`tflip_ops::BlockView`]), the face method reads the six neighbours' tensors, and
+/// [`fold_boundary`] the block's classes. So the mask is stored under the key (id of the
+/// block's tensors, the block's 27 classes) and reused bit for bit wherever the key repeats —
+/// across the cells of a uniform layer in one assembly, and across steps for cells whose
+/// neighbourhood did not change. The block ids are computed once per tensor field; every
+/// assembly checks the field against a fingerprint of its bits and starts afresh if it
+/// differs.
+pub struct MaskCache {
+    method: Method,
+    /// Fingerprint of the grid and the tensors' bits the block ids belong to.
+    fingerprint: u64,
+    /// Per cell: the id of its block's 27 tensors (equal ids, bitwise equal blocks).
+    block_id: Vec<u32>,
+    masks: HashMap<(u32, u64), [f64; 27], BuildHasherDefault<KeyHasher>>,
+}
+
+/// Masks kept at most (about 240 bytes each); the cache starts afresh when full.
+pub const MASK_CACHE_ENTRIES: usize = 1 << 17;
+
+/// A small multiplicative hasher for the cache's integer keys (the standard SipHash costs
+/// more than the lookups it guards; the keys are not attacker-chosen).
+#[derive(Default)]
+pub struct KeyHasher(u64);
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(*b as u64);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+fn fingerprint(ctx: &OpContext) -> u64 {
+    let mut h = KeyHasher::default();
+    let d = ctx.dims;
+    for v in [d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits()] {
+        h.write_u64(v);
+    }
+    for t in &ctx.tensors.tensors {
+        for v in t.matrix().iter() {
+            h.write_u64(v.to_bits());
+        }
+    }
+    h.finish()
+}
+
+impl MaskCache {
+    pub fn new(method: Method) -> Self {
+        MaskCache { method, fingerprint: 0, block_id: Vec::new(), masks: HashMap::default() }
+    }
+    /// Masks currently stored.
+    pub fn len(&self) -> usize {
+        self.masks.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.masks.is_empty()
+    }
+    /// Make the block ids those of `ctx`'s tensor field (recomputed only if it changed).
+    fn prepare(&mut self, ctx: &OpContext) {
+        let f = fingerprint(ctx);
+        if f == self.fingerprint && self.block_id.len() == ctx.dims.num_cells() {
+            return;
+        }
+        let dims = ctx.dims;
+        let mut tensor_ids: HashMap<[u64; 9], u32, BuildHasherDefault<KeyHasher>> = HashMap::default();
+        let mut intern = |m: &nalgebra::Matrix3<f64>| {
+            let key: [u64; 9] = std::array::from_fn(|k| m.as_slice()[k].to_bits());
+            let next = tensor_ids.len() as u32;
+            *tensor_ids.entry(key).or_insert(next)
+        };
+        let outside = intern(&nalgebra::Matrix3::identity());
+        let cell_tensor: Vec<u32> = ctx.tensors.tensors.iter().map(|t| intern(t.matrix())).collect();
+        let mut block_ids: HashMap<[u32; 27], u32, BuildHasherDefault<KeyHasher>> = HashMap::default();
+        self.block_id = (0..dims.num_cells())
+            .map(|i| {
+                let c = dims.cell(i);
+                let key: [u32; 27] =
+                    std::array::from_fn(|k| dims.try_index(offset(c, local_offset(k))).map_or(outside, |j| cell_tensor[j]));
+                let next = block_ids.len() as u32;
+                *block_ids.entry(key).or_insert(next)
+            })
+            .collect();
+        self.masks.clear();
+        self.fingerprint = f;
+    }
+}
+
+/// The 27 classes of the block around `c`, 2 bits each (outside the grid: solid).
+fn class_pattern(ctx: &OpContext, c: tflip_grid::Cell) -> u64 {
+    (0..27).fold(0u64, |acc, k| {
+        let v = match ctx.classes.get(offset(c, local_offset(k))) {
+            CellClass::Fluid => 0,
+            CellClass::Empty => 1,
+            CellClass::Solid => 2,
+        };
+        acc | (v << (2 * k))
+    })
+}
+
+/// [`assemble`] reusing the masks in `cache` (and adding the new ones): the same matrix, bit
+/// for bit (`tests/simulation.rs` checks it over simulated steps of every method).
+pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -> TPoissonSystem {
+    assert_eq!(cache.method, method, "a mask cache serves one method");
+    cache.prepare(ctx);
+    if cache.masks.len() > MASK_CACHE_ENTRIES {
+        cache.masks.clear();
+    }
+    let dims = ctx.dims;
+    let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
+    let keys: Vec<(u32, u64)> = unknown_cell.par_iter().map(|&ci| (cache.block_id[ci], class_pattern(ctx, dims.cell(ci)))).collect();
+    let found: Vec<Option<[f64; 27]>> = keys.par_iter().map(|k| cache.masks.get(k).copied()).collect();
+    let masks: Vec<[f64; 27]> = unknown_cell
+        .par_iter()
+        .zip(&found)
+        .map(|(&ci, f)| {
+            f.unwrap_or_else(|| {
+                let c = dims.cell(ci);
+                fold_boundary(&cell_mask(method, ctx, c), ctx, c)
+            })
+        })
+        .collect();
+    for ((k, f), m) in keys.iter().zip(&found).zip(&masks) {
+        if f.is_none() {
+            cache.masks.insert(*k, *m);
+        }
+    }
+    build(ctx, unknown_cell, &masks)
 }

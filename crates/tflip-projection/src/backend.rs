@@ -1,8 +1,9 @@
 //! The projection backends.
-use crate::assembly::{assemble, TPoissonSystem};
+use crate::assembly::{assemble, assemble_cached, MaskCache, TPoissonSystem};
 use crate::stats::{divergence_field, for_each_component, neumann_to_solid, DivergenceStats};
 use serde::Serialize;
 use std::fmt;
+use std::sync::Mutex;
 use std::time::Instant;
 use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
@@ -117,8 +118,9 @@ pub enum ProjectionMethod {
 }
 
 impl ProjectionMethod {
+    /// The method's backend, keeping a [`MaskCache`] across projections.
     pub fn backend(self) -> Box<dyn ProjectionBackend> {
-        Box::new(StencilProjection { method: self.into() })
+        Box::new(CachedProjection::new(self.into()))
     }
 }
 
@@ -195,12 +197,11 @@ impl StencilProjection {
     }
 }
 
-impl ProjectionBackend for StencilProjection {
-    fn method(&self) -> Method {
-        self.method
-    }
-
-    fn project_from(
+impl StencilProjection {
+    /// The projection, the system assembled by `assemble` (one of the assemblies of
+    /// [`crate::assembly`], all giving the same matrix).
+    #[allow(clippy::too_many_arguments)]
+    fn project_with(
         &self,
         classes: &CellClasses,
         tensors: &TensorField,
@@ -208,6 +209,7 @@ impl ProjectionBackend for StencilProjection {
         s: ProjectionSettings,
         solver: &dyn LinearSolver,
         guess: Option<&[f64]>,
+        assemble: impl FnOnce(&OpContext) -> TPoissonSystem,
     ) -> Result<ProjectionReport, ProjectionError> {
         let positive = |v: f64| v > 0.0 && v.is_finite();
         if !positive(s.dt) || !positive(s.rho) {
@@ -223,7 +225,7 @@ impl ProjectionBackend for StencilProjection {
         let method = self.method;
         let t0 = Instant::now();
         neumann_to_solid(method, &ctx, vel);
-        let sys = assemble(method, &ctx);
+        let sys = assemble(&ctx);
         let t1 = Instant::now();
         let d = divergence_field(method, &ctx, vel);
         let div_before = DivergenceStats::of(&d);
@@ -262,5 +264,57 @@ impl ProjectionBackend for StencilProjection {
             nnz: sys.matrix.nnz(),
             timings: Timings { assembly_s: (t1 - t0).as_secs_f64(), solve_s: (t2 - t1).as_secs_f64(), update_s: (t3 - t2).as_secs_f64() },
         })
+    }
+}
+
+impl ProjectionBackend for StencilProjection {
+    fn method(&self) -> Method {
+        self.method
+    }
+    fn project_from(
+        &self,
+        classes: &CellClasses,
+        tensors: &TensorField,
+        vel: &mut StaggeredVelocity,
+        s: ProjectionSettings,
+        solver: &dyn LinearSolver,
+        guess: Option<&[f64]>,
+    ) -> Result<ProjectionReport, ProjectionError> {
+        self.project_with(classes, tensors, vel, s, solver, guess, |ctx| assemble(self.method, ctx))
+    }
+}
+
+/// [`StencilProjection`] assembling through a [`MaskCache`] kept between projections: the
+/// same projection bit for bit, the masks of unchanged neighbourhoods reused (the
+/// simulator's backend; the tensor field is static there).
+pub struct CachedProjection {
+    pub inner: StencilProjection,
+    cache: Mutex<MaskCache>,
+}
+
+impl CachedProjection {
+    pub fn new(method: Method) -> Self {
+        CachedProjection { inner: StencilProjection { method }, cache: Mutex::new(MaskCache::new(method)) }
+    }
+}
+
+impl ProjectionBackend for CachedProjection {
+    fn method(&self) -> Method {
+        self.inner.method
+    }
+    fn project_from(
+        &self,
+        classes: &CellClasses,
+        tensors: &TensorField,
+        vel: &mut StaggeredVelocity,
+        s: ProjectionSettings,
+        solver: &dyn LinearSolver,
+        guess: Option<&[f64]>,
+    ) -> Result<ProjectionReport, ProjectionError> {
+        // A poisoned lock only means another projection panicked mid-assembly; the cache
+        // holds only complete masks (inserted after they are computed), so it stays valid.
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        let method = self.inner.method;
+        self.inner.project_with(classes, tensors, vel, s, solver, guess, |ctx| assemble_cached(method, ctx, &mut cache))
     }
 }

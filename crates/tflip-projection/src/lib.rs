@@ -11,7 +11,10 @@ mod assembly;
 mod backend;
 mod stats;
 
-pub use assembly::{assemble, assemble_with, AssemblyOptions, TPoissonSystem};
-pub use backend::{ProjectionBackend, ProjectionError, ProjectionMethod, ProjectionReport, ProjectionSettings, StencilProjection, Timings};
+pub use assembly::{assemble, assemble_cached, assemble_with, AssemblyOptions, MaskCache, TPoissonSystem};
+pub use backend::{
+    CachedProjection, ProjectionBackend, ProjectionError, ProjectionMethod, ProjectionReport, ProjectionSettings, StencilProjection,
+    Timings,
+};
 pub use stats::{divergence_field, neumann_to_solid, DivergenceStats, SolidRest};
 pub use tflip_ops::Method;
