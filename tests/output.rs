@@ -113,3 +113,47 @@ fn grid_cadence_and_indices_list_only_written_files() {
     assert_eq!(pp.matches("<DataSet").count(), 5, "{pp}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `tflip render` reads a run's folder as the state held it: the regions it draws are the
+/// tensor field's classes and the solids, and the picture from the files is the picture
+/// from the state (f64 files).
+#[test]
+fn render_reads_a_runs_folder_as_the_state_holds_it() {
+    use tflip_harness::render::{classify, rasterize, Region, RenderOptions, Scenery, Slice, View};
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/dam_small.toml");
+    let mut sim = scene::build(scene::load(std::path::Path::new(path)).unwrap());
+    for _ in 0..6 {
+        sim.pipeline.step(&mut sim.state).unwrap();
+    }
+    let st = &sim.state;
+    let dir = tmp("render");
+    let enc = Encoding { precision: Precision::F64, compression: Compression::Zlib };
+    let mut w = FrameWriter::new(&dir, OutputOptions { encoding: enc, grid_every: 1 }).unwrap();
+    w.write_tensors(st).unwrap();
+    w.write(1, st, sim.scene.method).unwrap();
+    let scenery = Scenery::load(&dir).unwrap();
+    let d = st.classes.dims;
+    assert_eq!((scenery.dims, scenery.h), (d.n(), d.h));
+    let mut seen = [0usize; 5];
+    for (c, r) in scenery.regions.iter().enumerate() {
+        let want = match classify(&st.tensors.tensors[c]) {
+            Region::Plain if st.classes.classes[c] == tflip_grid::CellClass::Solid => Region::Solid,
+            r => r,
+        };
+        assert_eq!(*r, want, "cell {c}");
+        seen[*r as usize] += 1;
+    }
+    assert!(seen.iter().all(|&n| n > 0), "the dam has plain, solid, planar, linear and gain cells: {seen:?}");
+    let from_files = tflip_io::vtk::read_particles(&dir.join("particles_00001.vtu")).unwrap();
+    let from_state = tflip_io::vtk::ParticleFrame { x: st.particles.x.clone(), v: st.particles.v.clone() };
+    assert_eq!(from_files, from_state);
+    for opts in [
+        RenderOptions { view: View::X, ..Default::default() },
+        RenderOptions { view: View::Y, slice: Some(Slice { axis: 1, index: 4 }), ..Default::default() },
+    ] {
+        let img = rasterize(&scenery, &from_files, &opts).unwrap();
+        let speeds: std::collections::HashSet<[u8; 3]> = img.rgb.iter().copied().collect();
+        assert!(speeds.len() > 10, "{opts:?}: the particles' speeds show as colours ({} colours)", speeds.len());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -9,6 +9,7 @@ mod export_cmd;
 mod fields;
 mod harness_cmd;
 mod mask_cmd;
+mod render_cmd;
 mod run_cmd;
 
 #[derive(Parser)]
@@ -32,6 +33,8 @@ enum Command {
     ExportSystem(export_cmd::ExportArgs),
     /// Run a scene: VTK output per frame, a .pvd index, per-step CSV metrics.
     Run(run_cmd::RunArgs),
+    /// PNG pictures of a run's frames: particles coloured by speed (blue 0 → red 25 m/s) over the tensor regions.
+    Render(render_cmd::RenderArgs),
     /// Reproduce Table 1: each experiment at its published size, timed here.
     Table1(harness_cmd::Table1Args),
     /// Merge the JSON of `table1 --shard I/N --json FILE` runs into one table.
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Command::ExportSystem(a) => export_cmd::run(a),
         Command::BenchSystem(a) => bench_system::run(a),
         Command::Run(a) => run_cmd::run(a),
+        Command::Render(a) => render_cmd::run(a),
         Command::Table1(a) => harness_cmd::table1(a),
         Command::Table1Merge(a) => harness_cmd::table1_merge(a),
         Command::SweepMerge(a) => harness_cmd::sweep_merge(a),

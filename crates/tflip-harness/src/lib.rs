@@ -7,12 +7,14 @@
 //! * [`audit`]: the thesis's quantitative claims, each with a verdict and a number.
 //! * [`sweep`]: accuracy against time over method × solver × tolerance × resolution.
 //! * [`table1`]: Table 1 reproduced on this machine.
+//! * [`render`]: PNG pictures of a run's frames, coloured by speed on the thesis's scale.
 //! * [`shard`]: `--shard I/N` for spreading rows or configurations over machines.
 pub mod audit;
 pub mod experiments;
 pub mod history;
 pub mod machine;
 pub mod plot;
+pub mod render;
 pub mod runner;
 pub mod shard;
 pub mod study;

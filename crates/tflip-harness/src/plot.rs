@@ -8,7 +8,7 @@ use std::sync::Once;
 /// that plots need no system font library.
 const FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
 
-fn register_font() -> Result<(), String> {
+pub(crate) fn register_font() -> Result<(), String> {
     static ONCE: Once = Once::new();
     let mut res = Ok(());
     ONCE.call_once(|| {
