@@ -3,7 +3,7 @@ use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
 use tflip_harness::shard::Shard;
-use tflip_harness::{audit, history, machine, plot, sweep, table1};
+use tflip_harness::{audit, behaviour, history, machine, plot, sweep, table1};
 use tflip_io::atomic::write_atomic;
 use tflip_linsolve::SolverKind;
 use tflip_ops::Method;
@@ -118,6 +118,45 @@ pub struct AuditArgs {
     frames: usize,
     #[arg(long, default_value = "scenes")]
     scenes: PathBuf,
+    /// Also measure chapter 5's described behaviours (`tflip behaviours`, ~15 min here).
+    #[arg(long)]
+    behaviours: bool,
+}
+
+#[derive(Args)]
+pub struct BehavioursArgs {
+    /// Only the experiments whose name contains this (cube, pool, dam, comparison).
+    #[arg(long)]
+    only: Option<String>,
+    /// Frames per experiment (default: each experiment's window: cube 130, pool 100, dam
+    /// 175, comparison 600).
+    #[arg(long)]
+    frames: Option<usize>,
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+    /// Also write the table to this file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run every scene with tensor advection under this reading of eq. 3.20 instead of the
+    /// scene's: `path` (as printed) or `acceleration` (docs/deviations.md S16).
+    #[arg(long)]
+    reading: Option<behaviour::Reading>,
+}
+
+pub fn behaviours(a: BehavioursArgs) -> Result<(), String> {
+    if a.frames == Some(0) {
+        return Err("--frames must be at least 1".into());
+    }
+    let reading = a.reading;
+    let settings = behaviour::Settings { reading };
+    let rows = behaviour::report(&a.scenes, a.only.as_deref(), a.frames, settings, &mut |what: &str, f, of| progress(what, f, of))?;
+    let how = reading.map_or(String::new(), |r| format!("; tensor advection read as {r:?}"));
+    let md = format!("Chapter 5 behaviours ({}{how})\n\n{}", machine::description(), behaviour::markdown(&rows));
+    println!("{md}");
+    if let Some(p) = a.out {
+        write_atomic(&p, &md)?;
+    }
+    Ok(())
 }
 
 pub fn audit(a: AuditArgs) -> Result<(), String> {
@@ -127,6 +166,11 @@ pub fn audit(a: AuditArgs) -> Result<(), String> {
     let h = history::run_comparison(&a.scenes, a.frames, |m, f| progress(m, f, a.frames))?;
     let claims = audit::audit(&h, &a.scenes)?;
     println!("Claims audit ({}; 5.3 runs of {} frames)\n\n{}", machine::description(), a.frames, audit::markdown(&claims));
+    if a.behaviours {
+        let rows =
+            behaviour::report(&a.scenes, None, None, behaviour::Settings::default(), &mut |what: &str, f, of| progress(what, f, of))?;
+        println!("Chapter 5 behaviours\n\n{}", behaviour::markdown(&rows));
+    }
     Ok(())
 }
 

@@ -45,6 +45,8 @@ enum Command {
     DivergenceHistory(harness_cmd::HistoryArgs),
     /// Check the thesis's quantitative claims and print a verdict and a number for each.
     Audit(harness_cmd::AuditArgs),
+    /// Measure chapter 5's described behaviours on the published scenes: number, frame, verdict.
+    Behaviours(harness_cmd::BehavioursArgs),
     /// Accuracy against time: method × solver × tolerance × resolution on one scene.
     Sweep(harness_cmd::SweepArgs),
     /// Tensor design: gradient descent on λ3 of a planar layer to reach a target flux.
@@ -66,6 +68,7 @@ fn main() -> ExitCode {
         Command::SweepMerge(a) => harness_cmd::sweep_merge(a),
         Command::DivergenceHistory(a) => harness_cmd::history(a),
         Command::Audit(a) => harness_cmd::audit(a),
+        Command::Behaviours(a) => harness_cmd::behaviours(a),
         Command::Sweep(a) => harness_cmd::sweep(a),
         Command::DesignLayer(a) => harness_cmd::design_layer(a),
     };

@@ -4,12 +4,14 @@
 //! * [`runner`]: run a scene for some frames and collect metrics and timings.
 //! * [`experiments`]: Table 1 of the thesis, with the scene file of each row.
 //! * [`history`]: Figures 26–27, per-frame max and sum of |∇·u| for both methods.
+//! * [`behaviour`]: chapter 5's described behaviours, measured on the published scenes.
 //! * [`audit`]: the thesis's quantitative claims, each with a verdict and a number.
 //! * [`sweep`]: accuracy against time over method × solver × tolerance × resolution.
 //! * [`table1`]: Table 1 reproduced on this machine.
 //! * [`render`]: PNG pictures of a run's frames, coloured by speed on the thesis's scale.
 //! * [`shard`]: `--shard I/N` for spreading rows or configurations over machines.
 pub mod audit;
+pub mod behaviour;
 pub mod experiments;
 pub mod history;
 pub mod machine;

@@ -1,7 +1,7 @@
 //! Run a scene for some frames and collect what a report needs.
 use std::time::Instant;
 use tflip_scene::{Scene, Simulation};
-use tflip_sim::{SimError, StageTiming, StepMetrics};
+use tflip_sim::{SimError, SimState, StageTiming, StepMetrics};
 
 /// What a run measured.
 pub struct RunSummary {
@@ -28,7 +28,14 @@ impl RunSummary {
 }
 
 /// Run `frames` frames of `scene`; `progress(frame)` is called after each frame.
-pub fn run(scene: Scene, frames: usize, mut progress: impl FnMut(usize)) -> Result<RunSummary, SimError> {
+pub fn run(scene: Scene, frames: usize, progress: impl FnMut(usize)) -> Result<RunSummary, SimError> {
+    let mut progress = progress;
+    run_observed(scene, frames, |f, _| progress(f))
+}
+
+/// [`run`], with `observe(frame, state)` called at the end of each frame (frames are on the
+/// 1/fps clock, as `tflip run` writes them).
+pub fn run_observed(scene: Scene, frames: usize, mut observe: impl FnMut(usize, &SimState)) -> Result<RunSummary, SimError> {
     let name = scene.name.clone();
     let Simulation { scene, mut state, mut pipeline } = tflip_scene::build(scene);
     let particles_start = state.particles.len();
@@ -40,7 +47,7 @@ pub fn run(scene: Scene, frames: usize, mut progress: impl FnMut(usize)) -> Resu
             metrics.push(pipeline.step(&mut state)?);
         }
         frame_ends.push(metrics.len());
-        progress(f);
+        observe(f, &state);
     }
     Ok(RunSummary {
         scene: name,

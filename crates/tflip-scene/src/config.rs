@@ -570,9 +570,8 @@ impl SceneFile {
             Some(o) => return Err(v.err("effects.eta_otherwise", format!("expected \"unchanged\" or \"zero\", got '{o}'"))),
         };
         let tensor_advection_reading = match fx.tensor_advection_reading.as_deref() {
-            None | Some("path") => tflip_sim::advection::Reading::Path,
-            Some("acceleration") => tflip_sim::advection::Reading::Acceleration,
-            Some(o) => return Err(v.err("effects.tensor_advection_reading", format!("expected \"path\" or \"acceleration\", got '{o}'"))),
+            None => tflip_sim::advection::Reading::Path,
+            Some(r) => r.parse().map_err(|e: String| v.err("effects.tensor_advection_reading", e))?,
         };
         if fx.tensor_advection_reading.is_some() && !fx.tensor_advection {
             return Err(v.err("effects.tensor_advection_reading", "only meaningful with effects.tensor_advection = true"));

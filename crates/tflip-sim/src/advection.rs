@@ -27,6 +27,19 @@ pub enum Reading {
     Acceleration,
 }
 
+/// The one spelling of a reading, for scene files and the command line: `path`,
+/// `acceleration`.
+impl std::str::FromStr for Reading {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "path" => Ok(Reading::Path),
+            "acceleration" => Ok(Reading::Acceleration),
+            o => Err(format!("expected \"path\" or \"acceleration\", got '{o}'")),
+        }
+    }
+}
+
 /// `T − I` per cell (identity in solids), precomputed once: the tensor field is static.
 /// Stored as the 6 entries of the symmetric matrix (xx, yy, zz, xy, xz, yz).
 pub struct Deflection {
