@@ -106,8 +106,9 @@ pub struct EffectsSection {
     /// Deflection `T u − u` in the advection (eq. 3.20).
     #[serde(default)]
     pub tensor_advection: bool,
-    /// "path" (default: eq. 3.20 as printed, the stage velocities only) or "acceleration"
-    /// (the particle velocity takes the deflection too): docs/deviations.md S16.
+    /// "acceleration" (default: the particle velocity takes the deflection too, as §2.6 and
+    /// §5.1.2 describe) or "path" (eq. 3.20 as printed, the stage velocities only):
+    /// docs/deviations.md S16.
     pub tensor_advection_reading: Option<String>,
     pub radial: Option<RadialSection>,
     /// Push on the top surface of the body, newtons per face: a pressure F / h² above it
@@ -570,7 +571,9 @@ impl SceneFile {
             Some(o) => return Err(v.err("effects.eta_otherwise", format!("expected \"unchanged\" or \"zero\", got '{o}'"))),
         };
         let tensor_advection_reading = match fx.tensor_advection_reading.as_deref() {
-            None => tflip_sim::advection::Reading::Path,
+            // The acceleration reading by default: it reproduces more of chapter 5's described
+            // behaviours than the printed one (docs/deviations.md S16, `tflip behaviours`).
+            None => tflip_sim::advection::Reading::Acceleration,
             Some(r) => r.parse().map_err(|e: String| v.err("effects.tensor_advection_reading", e))?,
         };
         if fx.tensor_advection_reading.is_some() && !fx.tensor_advection {
