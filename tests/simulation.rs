@@ -194,6 +194,17 @@ fn cached_masks_give_the_assembled_matrix() {
             rows += cached.nrows;
         }
         assert!(cache.len() < rows / 2, "{method}: {} masks cached for {rows} rows", cache.len());
+        // A changed tensor field is seen (its bits differ): the cache starts afresh.
+        let s = &mut sim.state;
+        let fluid = (0..s.classes.dims.num_cells()).find(|&i| s.classes.classes[i] == tflip::grid::CellClass::Fluid).unwrap();
+        s.tensors.tensors[fluid] = tflip::grid::Tensor::isotropic(3.0).unwrap();
+        let ctx = OpContext::new(&s.classes, &s.tensors);
+        let cached = assemble_cached(method, &ctx, &mut cache).matrix;
+        let general = assemble_with(method, &ctx, AssemblyOptions { identity_shortcut: false }).matrix;
+        assert!(
+            cached.vals.iter().zip(&general.vals).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{method}: a changed field reused stale masks"
+        );
     }
 }
 

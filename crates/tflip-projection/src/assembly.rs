@@ -132,12 +132,12 @@ fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
 /// block's tensors, the block's 27 classes) and reused bit for bit wherever the key repeats —
 /// across the cells of a uniform layer in one assembly, and across steps for cells whose
 /// neighbourhood did not change. The block ids are computed once per tensor field; every
-/// assembly checks the field against a fingerprint of its bits and starts afresh if it
+/// assembly compares the field with a copy of its bits and starts afresh if it
 /// differs.
 pub struct MaskCache {
     method: Method,
-    /// Fingerprint of the grid and the tensors' bits the block ids belong to.
-    fingerprint: u64,
+    /// The grid and the tensors' bits the block ids belong to.
+    field: (u64, u64, u64, u64, Vec<[u64; 9]>),
     /// Per cell: the id of its block's 27 tensors (equal ids, bitwise equal blocks).
     block_id: Vec<u32>,
     masks: HashMap<(u32, u64), [f64; 27], BuildHasherDefault<KeyHasher>>,
@@ -167,23 +167,25 @@ impl Hasher for KeyHasher {
     }
 }
 
-fn fingerprint(ctx: &OpContext) -> u64 {
-    let mut h = KeyHasher::default();
+/// The exact identity of a tensor field for the cache: the grid and every tensor entry's
+/// bits (compared, not hashed: no collision can reuse a stale mask).
+fn field_bits(ctx: &OpContext) -> (u64, u64, u64, u64, Vec<[u64; 9]>) {
     let d = ctx.dims;
-    for v in [d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits()] {
-        h.write_u64(v);
-    }
-    for t in &ctx.tensors.tensors {
-        for v in t.matrix().iter() {
-            h.write_u64(v.to_bits());
-        }
-    }
-    h.finish()
+    let bits = ctx.tensors.tensors.iter().map(|t| std::array::from_fn(|k| t.matrix().as_slice()[k].to_bits())).collect();
+    (d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits(), bits)
+}
+
+/// Whether `ctx`'s grid and tensor bits are `seen`'s.
+fn same_field(ctx: &OpContext, seen: &(u64, u64, u64, u64, Vec<[u64; 9]>)) -> bool {
+    let d = ctx.dims;
+    (d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits()) == (seen.0, seen.1, seen.2, seen.3)
+        && seen.4.len() == ctx.tensors.tensors.len()
+        && ctx.tensors.tensors.iter().zip(&seen.4).all(|(t, b)| t.matrix().as_slice().iter().zip(b).all(|(v, b)| v.to_bits() == *b))
 }
 
 impl MaskCache {
     pub fn new(method: Method) -> Self {
-        MaskCache { method, fingerprint: 0, block_id: Vec::new(), masks: HashMap::default() }
+        MaskCache { method, field: (0, 0, 0, 0, Vec::new()), block_id: Vec::new(), masks: HashMap::default() }
     }
     /// Masks currently stored.
     pub fn len(&self) -> usize {
@@ -194,8 +196,7 @@ impl MaskCache {
     }
     /// Make the block ids those of `ctx`'s tensor field (recomputed only if it changed).
     fn prepare(&mut self, ctx: &OpContext) {
-        let f = fingerprint(ctx);
-        if f == self.fingerprint && self.block_id.len() == ctx.dims.num_cells() {
+        if self.block_id.len() == ctx.dims.num_cells() && same_field(ctx, &self.field) {
             return;
         }
         let dims = ctx.dims;
@@ -218,7 +219,7 @@ impl MaskCache {
             })
             .collect();
         self.masks.clear();
-        self.fingerprint = f;
+        self.field = field_bits(ctx);
     }
 }
 
@@ -244,22 +245,26 @@ pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -
     }
     let dims = ctx.dims;
     let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
-    let keys: Vec<(u32, u64)> = unknown_cell.par_iter().map(|&ci| (cache.block_id[ci], class_pattern(ctx, dims.cell(ci)))).collect();
-    let found: Vec<Option<[f64; 27]>> = keys.par_iter().map(|k| cache.masks.get(k).copied()).collect();
-    let masks: Vec<[f64; 27]> = unknown_cell
+    // One pass: each row's key, and its mask from the cache or computed (flagged new).
+    let stored = &cache.masks;
+    let block_id = &cache.block_id;
+    let rows: Vec<((u32, u64), [f64; 27], bool)> = unknown_cell
         .par_iter()
-        .zip(&found)
-        .map(|(&ci, f)| {
-            f.unwrap_or_else(|| {
-                let c = dims.cell(ci);
-                fold_boundary(&cell_mask(method, ctx, c), ctx, c)
-            })
+        .map(|&ci| {
+            let c = dims.cell(ci);
+            let key = (block_id[ci], class_pattern(ctx, c));
+            match stored.get(&key) {
+                Some(m) => (key, *m, false),
+                None => (key, fold_boundary(&cell_mask(method, ctx, c), ctx, c), true),
+            }
         })
         .collect();
-    for ((k, f), m) in keys.iter().zip(&found).zip(&masks) {
-        if f.is_none() {
-            cache.masks.insert(*k, *m);
+    let mut masks = Vec::with_capacity(rows.len());
+    for (key, m, new) in rows {
+        if new {
+            cache.masks.insert(key, m);
         }
+        masks.push(m);
     }
     build(ctx, unknown_cell, &masks)
 }
