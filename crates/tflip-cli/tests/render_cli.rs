@@ -45,6 +45,14 @@ fn render_draws_the_frames_of_a_run() {
     assert!(!ok && err.contains("outside the grid"), "{err}");
     let (ok, _, err) = tflip(&["render", d, "--view", "w"]);
     assert!(!ok && err.contains("expected x, y or z"), "{err}");
+    // A damaged grid index is an error; without one (a `--grid none` run) the solids are
+    // just not drawn.
+    std::fs::write(dir.join("grid.pvd"), "<DataSet timestep=\"x\" file=\"grid_00001.vti\"/>\n").unwrap();
+    let (ok, _, err) = tflip(&["render", d, "--frames", "1"]);
+    assert!(!ok && err.contains("grid.pvd") && err.contains("timestep 'x' is not a number"), "{err}");
+    std::fs::remove_file(dir.join("grid.pvd")).unwrap();
+    let (ok, _, err) = tflip(&["render", d, "--frames", "1"]);
+    assert!(ok, "{err}");
     let (ok, _, err) = tflip(&["render", "/nonexistent/run"]);
     assert!(!ok && err.contains("/nonexistent/run: no particles.pvd"), "{err}");
     std::fs::remove_dir_all(&dir).ok();

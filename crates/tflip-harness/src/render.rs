@@ -146,7 +146,10 @@ impl Scenery {
             let tensor = Tensor::from_row_major(r).map_err(|e| format!("{}: cell {c}: {e}", dir.join("tensor.vti").display()))?;
             regions.push(classify(&tensor));
         }
-        let grid = Pvd::read(&dir.join("grid.pvd")).ok().and_then(|p| p.entries.first().map(|e| dir.join(&e.1)));
+        // A run with `--grid none` has no grid index: no solids drawn. One that has an index
+        // must be readable.
+        let index = dir.join("grid.pvd");
+        let grid = if index.is_file() { Pvd::read(&index)?.entries.first().map(|e| dir.join(&e.1)) } else { None };
         if let Some(g) = grid {
             let class = read_cell_array(&g, "cell_class")?;
             if class.dims != t.dims {
