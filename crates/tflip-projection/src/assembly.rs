@@ -137,7 +137,7 @@ fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
 pub struct MaskCache {
     method: Method,
     /// The grid and the tensors' bits the block ids belong to.
-    field: (u64, u64, u64, u64, Vec<[u64; 9]>),
+    field: FieldBits,
     /// Per cell: the id of its block's 27 tensors (equal ids, bitwise equal blocks).
     block_id: Vec<u32>,
     masks: HashMap<(u32, u64), [f64; 27], BuildHasherDefault<KeyHasher>>,
@@ -167,25 +167,35 @@ impl Hasher for KeyHasher {
     }
 }
 
-/// The exact identity of a tensor field for the cache: the grid and every tensor entry's
-/// bits (compared, not hashed: no collision can reuse a stale mask).
-fn field_bits(ctx: &OpContext) -> (u64, u64, u64, u64, Vec<[u64; 9]>) {
-    let d = ctx.dims;
-    let bits = ctx.tensors.tensors.iter().map(|t| std::array::from_fn(|k| t.matrix().as_slice()[k].to_bits())).collect();
-    (d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits(), bits)
+/// A tensor's entries as bits (equal bits, the same mask).
+fn tensor_bits(m: &nalgebra::Matrix3<f64>) -> [u64; 9] {
+    std::array::from_fn(|k| m.as_slice()[k].to_bits())
 }
 
-/// Whether `ctx`'s grid and tensor bits are `seen`'s.
-fn same_field(ctx: &OpContext, seen: &(u64, u64, u64, u64, Vec<[u64; 9]>)) -> bool {
-    let d = ctx.dims;
-    (d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits()) == (seen.0, seen.1, seen.2, seen.3)
-        && seen.4.len() == ctx.tensors.tensors.len()
-        && ctx.tensors.tensors.iter().zip(&seen.4).all(|(t, b)| t.matrix().as_slice().iter().zip(b).all(|(v, b)| v.to_bits() == *b))
+/// The exact identity of a tensor field for the cache: the grid and every tensor's bits
+/// (compared, not hashed: no collision can reuse a stale mask).
+#[derive(Default)]
+struct FieldBits {
+    grid: [u64; 4],
+    tensors: Vec<[u64; 9]>,
+}
+
+impl FieldBits {
+    fn grid(ctx: &OpContext) -> [u64; 4] {
+        let d = ctx.dims;
+        [d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits()]
+    }
+    /// Whether `ctx`'s grid and tensors are these.
+    fn matches(&self, ctx: &OpContext) -> bool {
+        self.grid == Self::grid(ctx)
+            && self.tensors.len() == ctx.tensors.tensors.len()
+            && ctx.tensors.tensors.iter().zip(&self.tensors).all(|(t, b)| tensor_bits(t.matrix()) == *b)
+    }
 }
 
 impl MaskCache {
     pub fn new(method: Method) -> Self {
-        MaskCache { method, field: (0, 0, 0, 0, Vec::new()), block_id: Vec::new(), masks: HashMap::default() }
+        MaskCache { method, field: FieldBits::default(), block_id: Vec::new(), masks: HashMap::default() }
     }
     /// Masks currently stored.
     pub fn len(&self) -> usize {
@@ -196,18 +206,18 @@ impl MaskCache {
     }
     /// Make the block ids those of `ctx`'s tensor field (recomputed only if it changed).
     fn prepare(&mut self, ctx: &OpContext) {
-        if self.block_id.len() == ctx.dims.num_cells() && same_field(ctx, &self.field) {
+        if self.block_id.len() == ctx.dims.num_cells() && self.field.matches(ctx) {
             return;
         }
         let dims = ctx.dims;
+        let bits: Vec<[u64; 9]> = ctx.tensors.tensors.iter().map(|t| tensor_bits(t.matrix())).collect();
         let mut tensor_ids: HashMap<[u64; 9], u32, BuildHasherDefault<KeyHasher>> = HashMap::default();
-        let mut intern = |m: &nalgebra::Matrix3<f64>| {
-            let key: [u64; 9] = std::array::from_fn(|k| m.as_slice()[k].to_bits());
+        let mut intern = |key: [u64; 9]| {
             let next = tensor_ids.len() as u32;
             *tensor_ids.entry(key).or_insert(next)
         };
-        let outside = intern(&nalgebra::Matrix3::identity());
-        let cell_tensor: Vec<u32> = ctx.tensors.tensors.iter().map(|t| intern(t.matrix())).collect();
+        let outside = intern(tensor_bits(&nalgebra::Matrix3::identity()));
+        let cell_tensor: Vec<u32> = bits.iter().map(|b| intern(*b)).collect();
         let mut block_ids: HashMap<[u32; 27], u32, BuildHasherDefault<KeyHasher>> = HashMap::default();
         self.block_id = (0..dims.num_cells())
             .map(|i| {
@@ -219,7 +229,7 @@ impl MaskCache {
             })
             .collect();
         self.masks.clear();
-        self.field = field_bits(ctx);
+        self.field = FieldBits { grid: FieldBits::grid(ctx), tensors: bits };
     }
 }
 
