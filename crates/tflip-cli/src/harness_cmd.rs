@@ -118,18 +118,20 @@ pub struct AuditArgs {
     frames: usize,
     #[arg(long, default_value = "scenes")]
     scenes: PathBuf,
-    /// Also measure chapter 5's described behaviours (`tflip behaviours`, ~15 min here).
+    /// Also measure chapter 5's described behaviours (`tflip behaviours`, ~50 min here).
     #[arg(long)]
     behaviours: bool,
 }
 
 #[derive(Args)]
 pub struct BehavioursArgs {
-    /// Only the experiments whose name contains this (cube, pool, dam, comparison).
+    /// Only the experiments whose name contains this (cube, pool, dam, cloth, tubes,
+    /// flattening, switches, discontinuous, comparison).
     #[arg(long)]
     only: Option<String>,
     /// Frames per experiment (default: each experiment's window: cube 130, pool 100, dam
-    /// 175, comparison 600).
+    /// 175, cloth 480, tubes 60, flattening 600, switches 600, discontinuous 60, comparison
+    /// 600).
     #[arg(long)]
     frames: Option<usize>,
     #[arg(long, default_value = "scenes")]
@@ -147,10 +149,9 @@ pub fn behaviours(a: BehavioursArgs) -> Result<(), String> {
     if a.frames == Some(0) {
         return Err("--frames must be at least 1".into());
     }
-    let reading = a.reading;
-    let settings = behaviour::Settings { reading };
+    let settings = behaviour::Settings { reading: a.reading };
     let rows = behaviour::report(&a.scenes, a.only.as_deref(), a.frames, settings, &mut |what: &str, f, of| progress(what, f, of))?;
-    let how = reading.map_or(String::new(), |r| format!("; tensor advection read as {r:?}"));
+    let how = a.reading.map_or(String::new(), |r| format!("; tensor advection read as {r:?}"));
     let md = format!("Chapter 5 behaviours ({}{how})\n\n{}", machine::description(), behaviour::markdown(&rows));
     println!("{md}");
     if let Some(p) = a.out {

@@ -9,7 +9,7 @@ use crate::audit::Verdict;
 use crate::runner;
 use std::path::Path;
 pub use tflip_sim::advection::Reading;
-use tflip_sim::particles::Particles;
+use tflip_sim::particles::{cell_of, Particles};
 use tflip_sim::SimState;
 
 /// One measured statement of chapter 5.
@@ -155,22 +155,32 @@ fn load(scenes: &Path, file: &str, settings: Settings) -> Result<tflip_scene::Sc
     Ok(scene)
 }
 
-/// Run `frames` frames of `scenes/<file>` and call `observe` at the end of every frame.
+/// Run `frames` frames of `scene` and call `observe` at the end of every frame; `label`
+/// names the run in the progress and in errors.
+fn observe_scene(
+    scene: tflip_scene::Scene,
+    label: &str,
+    frames: usize,
+    progress: &mut dyn FnMut(&str, usize, usize),
+    mut observe: impl FnMut(usize, &SimState),
+) -> Result<runner::RunSummary, String> {
+    runner::run_observed(scene, frames, |f, s| {
+        observe(f, s);
+        progress(label, f, frames);
+    })
+    .map_err(|e| format!("{label}: {e}"))
+}
+
+/// [`observe_scene`] on `scenes/<file>` with the report's settings.
 fn observe_run(
     scenes: &Path,
     file: &str,
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-    mut observe: impl FnMut(usize, &SimState),
+    observe: impl FnMut(usize, &SimState),
 ) -> Result<(), String> {
-    let scene = load(scenes, file, settings)?;
-    runner::run_observed(scene, frames, |f, s| {
-        observe(f, s);
-        progress(file, f, frames);
-    })
-    .map_err(|e| format!("{file}: {e}"))?;
-    Ok(())
+    observe_scene(load(scenes, file, settings)?, file, frames, progress, observe).map(|_| ())
 }
 
 /// 5.1.1, the falling cube (Figure 10): touch, hold, entry into and passage through the
@@ -476,7 +486,7 @@ fn comparison_run(
     let mut ke = vec![];
     let mut volume0 = None;
     let mut volume_end = 0.0;
-    let summary = runner::run_observed(scene, frames, |f, s| {
+    let summary = observe_scene(scene, file, frames, progress, |f, s| {
         let h = s.classes.dims.h;
         let d = s.classes.dims;
         let v = tflip_sim::particles::liquid_volume(&d, &s.particles, ppc);
@@ -499,9 +509,7 @@ fn comparison_run(
             r.held_at_end = field.iter().filter(|c| c[2] > level).count();
             r.particles = s.particles.len();
         }
-        progress(file, f, frames);
-    })
-    .map_err(|e| format!("{file}: {e}"))?;
+    })?;
     (r.ke_peak, r.ke_min, r.ke_max_after_min) = peak_trough_rebound(&ke);
     r.ke_end = ke.last().map_or(0.0, |k| k.1);
     r.energy_rise = largest_rise(&energy);
@@ -588,9 +596,7 @@ pub fn comparison_rows(face: &ComparisonRun, edge: &ComparisonRun, frames: usize
 
 /// Whether the cell under a particle carries a tensor other than the identity.
 fn in_field(s: &SimState, x: &[f64; 3]) -> bool {
-    let h = s.classes.dims.h;
-    let c = x.map(|v| (v / h).floor() as i64);
-    s.classes.dims.try_index(c).is_some_and(|i| !s.tensors.tensors[i].is_identity())
+    s.classes.dims.try_index(cell_of(*x, s.classes.dims.h)).is_some_and(|i| !s.tensors.tensors[i].is_identity())
 }
 
 /// 5.1.4, the isotropic field with tubes (Figures 14–15): the fluid enters the unit tubes more
@@ -701,15 +707,12 @@ pub fn flattening(
         if l3 != 1.0 && l3 != 0.1 {
             scene.rules = vec![planar_everywhere(&scene, l3)?];
         }
-        let label = format!("{file} (λ3 = {l3})");
-        runner::run_observed(scene, frames, |f, s| {
+        observe_scene(scene, &format!("{file} (λ3 = {l3})"), frames, progress, |f, s| {
             if f == frames {
                 let sd = spreads(&s.particles, s.classes.dims.h);
                 ratio[n] = sd[2] / (0.5 * (sd[0] + sd[1]));
             }
-            progress(&label, f, frames);
-        })
-        .map_err(|e| format!("{label}: {e}"))?;
+        })?;
     }
     Ok(flattening_rows(ratio, frames))
 }
@@ -748,7 +751,7 @@ pub fn mean_vorticity(p: &Particles, dims: tflip_grid::GridDims) -> f64 {
     let mut sum = vec![[0.0f64; 3]; n];
     let mut count = vec![0u32; n];
     for (x, v) in p.x.iter().zip(&p.v) {
-        if let Some(i) = dims.try_index(x.map(|c| (c / dims.h).floor() as i64)) {
+        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
             for a in 0..3 {
                 sum[i][a] += v[a];
             }
@@ -915,8 +918,8 @@ fn above_sheet(s: &SimState) -> usize {
         .x
         .iter()
         .filter(|x| {
-            let c = x.map(|v| (v / d.h).floor() as i64);
-            d.try_index(c).is_some() && sheet[c[0] as usize + d.nx * c[1] as usize] < c[2]
+            let c = cell_of(**x, d.h);
+            d.contains(c) && sheet[c[0] as usize + d.nx * c[1] as usize] < c[2]
         })
         .count()
 }
@@ -931,14 +934,11 @@ pub fn cloth(
 ) -> Result<Vec<Behaviour>, String> {
     let mut retained = [(0usize, 0usize); 4];
     for (n, file) in ["cloth_l3_02.toml", "cloth_l3_04.toml", "cloth_l3_06.toml", "cloth_l3_08.toml"].iter().enumerate() {
-        let scene = load(scenes, file, settings)?.scaled(CLOTH_SCALE);
-        runner::run_observed(scene, frames, |f, s| {
+        observe_scene(load(scenes, file, settings)?.scaled(CLOTH_SCALE), file, frames, progress, |f, s| {
             if f == frames {
                 retained[n] = (above_sheet(s), s.particles.len());
             }
-            progress(file, f, frames);
-        })
-        .map_err(|e| format!("{file}: {e}"))?;
+        })?;
     }
     Ok(cloth_rows(retained, frames))
 }

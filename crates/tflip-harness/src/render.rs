@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use tflip_grid::Tensor;
 use tflip_io::pvd::Pvd;
 use tflip_io::vtk::{read_cell_array, read_particles, ParticleFrame};
+use tflip_sim::particles::cell_of;
 
 /// The axis looked along. The picture's axes: along x — y right, z up (camera on +x); along
 /// y — x right, z up (camera on −y); along z — x right, y up (camera on +z). Each keeps a
@@ -284,8 +285,8 @@ pub fn rasterize(scenery: &Scenery, particles: &ParticleFrame, opts: &RenderOpti
     let hh = scenery.h;
     let mut order: Vec<(f64, usize)> = Vec::with_capacity(particles.x.len());
     for (i, x) in particles.x.iter().enumerate() {
-        let cell = x.map(|c| (c / hh).floor());
-        if (0..3).any(|a| !(cell[a] >= 0.0 && cell[a] < dims[a] as f64)) {
+        let cell = cell_of(*x, hh);
+        if (0..3).any(|a| cell[a] < 0 || cell[a] as usize >= dims[a]) {
             continue;
         }
         if opts.slice.is_some_and(|s| cell[s.axis] as usize != s.index) {

@@ -28,8 +28,7 @@ impl RunSummary {
 }
 
 /// Run `frames` frames of `scene`; `progress(frame)` is called after each frame.
-pub fn run(scene: Scene, frames: usize, progress: impl FnMut(usize)) -> Result<RunSummary, SimError> {
-    let mut progress = progress;
+pub fn run(scene: Scene, frames: usize, mut progress: impl FnMut(usize)) -> Result<RunSummary, SimError> {
     run_observed(scene, frames, |f, _| progress(f))
 }
 
