@@ -3,7 +3,7 @@
 //! rounded to f32 otherwise), and the indices list exactly the files in place.
 use tflip::scene::{self, Simulation};
 use tflip_io::frame::{FrameWriter, OutputOptions};
-use tflip_io::vtk::{Compression, Encoding, Precision};
+use tflip_io::vtk::{Compression, Encoding, Format, Precision};
 
 fn small_run(steps: usize) -> Simulation {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/discontinuous_small.toml");
@@ -31,15 +31,26 @@ fn vtk_and_meshio_read_every_encoding_with_the_states_values() {
     let cells = st.classes.dims.num_cells();
     let pressure = &st.projection.as_ref().unwrap().cell_p;
     assert!(pressure.iter().any(|&p| p != 0.0), "the test needs a non-zero pressure");
+    let mut cases = vec![];
     for precision in [Precision::F32, Precision::F64] {
-        for compression in [Compression::Zlib, Compression::Lz4, Compression::None] {
-            let what = format!("{precision:?}/{compression:?}");
-            let dir = tmp(&format!("{precision:?}{compression:?}"));
-            let mut w = FrameWriter::new(&dir, OutputOptions { encoding: Encoding { precision, compression }, grid_every: 1 }).unwrap();
+        for compression in [Compression::Lzma, Compression::Zlib, Compression::Lz4, Compression::None] {
+            for format in [Format::Raw, Format::Base64] {
+                cases.push(Encoding { precision, compression, format });
+            }
+        }
+    }
+    for encoding in cases {
+        let Encoding { precision, compression, format } = encoding;
+        {
+            let what = format!("{precision:?}/{compression:?}/{format:?}");
+            let dir = tmp(&format!("{precision:?}{compression:?}{format:?}"));
+            let mut w = FrameWriter::new(&dir, OutputOptions { encoding, grid_every: 1 }).unwrap();
             w.write_tensors(st).unwrap();
             w.write(1, st, sim.scene.method).unwrap();
             let pf = dir.join("particles_00001.vtu");
             let gf = dir.join("grid_00001.vti");
+            let raw = std::fs::read(&pf).unwrap().windows(29).any(|w| w == b"<AppendedData encoding=\"raw\">");
+            assert_eq!(raw, format == Format::Raw, "{what}: the particle file's format");
             let (np, nc, arrays) = tflip_pyref::read_vtk(&pf).unwrap_or_else(|e| panic!("{what}: {e}"));
             assert_eq!((np, nc), (n, n), "{what}");
             assert!(arrays.iter().any(|a| a.0 == "velocity" && a.2 == 3 && a.3 == n), "{what}: {arrays:?}");
@@ -66,7 +77,7 @@ fn vtk_and_meshio_read_every_encoding_with_the_states_values() {
             let t0 = st.tensors.tensors.iter().position(|t| *t != tflip::grid::Tensor::IDENTITY).expect("an anisotropic cell");
             let m = st.tensors.tensors[t0].matrix();
             assert_eq!(t[9 * t0 + 4], exact(m[(1, 1)]), "{what}: tensor values");
-            // meshio reads the particles in the compressions it implements (zlib, none).
+            // meshio reads the particles in the compressions it implements (lzma, zlib, none).
             if compression != Compression::Lz4 {
                 let (mn, names, mx) = tflip_pyref::read_meshio(&pf).unwrap_or_else(|e| panic!("{what}: meshio: {e}"));
                 assert_eq!(mn, n, "{what}");
@@ -127,7 +138,7 @@ fn render_reads_a_runs_folder_as_the_state_holds_it() {
     }
     let st = &sim.state;
     let dir = tmp("render");
-    let enc = Encoding { precision: Precision::F64, compression: Compression::Zlib };
+    let enc = Encoding { precision: Precision::F64, ..Encoding::default() };
     let mut w = FrameWriter::new(&dir, OutputOptions { encoding: enc, grid_every: 1 }).unwrap();
     w.write_tensors(st).unwrap();
     w.write(1, st, sim.scene.method).unwrap();

@@ -7,7 +7,7 @@ use std::time::Instant;
 use tflip_io::checkpoint::{self, OutputState};
 use tflip_io::csv::MetricsCsv;
 use tflip_io::frame::{frame_of, is_run_file, is_temporary, FrameWriter, OutputOptions};
-use tflip_io::vtk::{Compression, Encoding, Precision};
+use tflip_io::vtk::{Compression, Encoding, Format, Precision};
 use tflip_scene::Simulation;
 
 #[derive(Args)]
@@ -32,9 +32,15 @@ pub struct RunArgs {
     /// Width of the written arrays: f32 (default) or f64 (exact).
     #[arg(long)]
     precision: Option<Precision>,
-    /// VTK array compression: zlib (default; VTK, ParaView and meshio read it), lz4, none.
+    /// VTK array compression: lzma (default; the smallest files), zlib (about 12 % larger,
+    /// written 3–4× faster), lz4, none. VTK, ParaView and meshio read all but lz4 (VTK only).
     #[arg(long)]
     compression: Option<Compression>,
+    /// Where the VTK arrays go: raw (default; binary appended after the XML header, as VTK's
+    /// own writers do) or base64 (inside the XML, a third larger; for tools that need the file
+    /// to be valid XML).
+    #[arg(long)]
+    vtk_format: Option<Format>,
     /// Write `checkpoint.bin` every K frames and at the end (0: never; default 10).
     #[arg(long)]
     checkpoint_every: Option<usize>,
@@ -69,8 +75,12 @@ impl RunOptions {
                 _ => return Err(format!("--grid: expected `none` or a positive number of written frames, got '{s}'")),
             },
         };
-        let encoding =
-            Encoding { precision: a.precision.unwrap_or(Precision::F32), compression: a.compression.unwrap_or(Compression::Zlib) };
+        let d = Encoding::default();
+        let encoding = Encoding {
+            precision: a.precision.unwrap_or(d.precision),
+            compression: a.compression.unwrap_or(d.compression),
+            format: a.vtk_format.unwrap_or(d.format),
+        };
         Ok(RunOptions {
             vtk: !a.no_vtk,
             every,
@@ -82,16 +92,13 @@ impl RunOptions {
     fn to_line(self, frames: usize) -> String {
         let e = self.output.encoding;
         format!(
-            "vtk={} every={} grid={} precision={} compression={} checkpoint_every={} frames={frames}",
+            "vtk={} every={} grid={} precision={} compression={} format={} checkpoint_every={} frames={frames}",
             self.vtk,
             self.every,
             self.output.grid_every,
             if e.precision == Precision::F32 { "f32" } else { "f64" },
-            match e.compression {
-                Compression::None => "none",
-                Compression::Zlib => "zlib",
-                Compression::Lz4 => "lz4",
-            },
+            e.compression.name(),
+            e.format.name(),
             self.checkpoint_every
         )
     }
@@ -104,7 +111,12 @@ impl RunOptions {
             vtk: get("vtk")? == "true",
             every: num("every")?.max(1),
             output: OutputOptions {
-                encoding: Encoding { precision: get("precision")?.parse()?, compression: get("compression")?.parse()? },
+                encoding: Encoding {
+                    precision: get("precision")?.parse()?,
+                    compression: get("compression")?.parse()?,
+                    // Checkpoints written before the raw format existed wrote base64.
+                    format: get("format").map_or(Ok(Format::Base64), |f| f.parse())?,
+                },
                 grid_every: num("grid")?,
             },
             checkpoint_every: num("checkpoint_every")?,
@@ -154,10 +166,17 @@ pub fn run(a: RunArgs) -> Result<(), String> {
 
     // Where the output goes, and where it stands.
     let (out, opts, start, mut csv, mut writer) = if let Some(dir) = &a.resume {
-        let given =
-            [a.no_vtk, a.every.is_some(), a.grid.is_some(), a.precision.is_some(), a.compression.is_some(), a.checkpoint_every.is_some()];
+        let given = [
+            a.no_vtk,
+            a.every.is_some(),
+            a.grid.is_some(),
+            a.precision.is_some(),
+            a.compression.is_some(),
+            a.vtk_format.is_some(),
+            a.checkpoint_every.is_some(),
+        ];
         if given.iter().any(|&g| g) {
-            return Err("--resume continues with the first run's output options; drop --no-vtk/--every/--grid/--precision/--compression/--checkpoint-every".into());
+            return Err("--resume continues with the first run's output options; drop --no-vtk/--every/--grid/--precision/--compression/--vtk-format/--checkpoint-every".into());
         }
         let cp = dir.join("checkpoint.bin");
         if !cp.exists() {
@@ -249,12 +268,14 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     if opts.vtk {
         let e = opts.output.encoding;
         let w = if e.precision == Precision::F32 { 4 } else { 8 };
-        let raw = state.particles.len() as u64 * (6 * w + 17)
+        // Points and velocity, then Int32 connectivity and offsets and a UInt8 type per particle.
+        let raw = state.particles.len() as u64 * (6 * w + 9)
             + if opts.output.grid_every > 0 { state.classes.classes.len() as u64 * (1 + 2 * w) } else { 0 };
         eprintln!(
-            "output: {:?}, {:?}, every {} frame(s), grid {}; about {} per written frame before compression",
+            "output: {:?}, {}, {}, every {} frame(s), grid {}; about {} per written frame before compression",
             e.precision,
-            e.compression,
+            e.compression.name(),
+            e.format.name(),
             opts.every,
             if opts.output.grid_every == 0 { "never".to_string() } else { format!("every {} written frame(s)", opts.output.grid_every) },
             megabytes(raw)

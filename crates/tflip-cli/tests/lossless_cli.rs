@@ -131,7 +131,7 @@ fn resume_refuses_another_scene_other_options_and_a_missing_checkpoint() {
     bytes[mid] ^= 1;
     std::fs::write(&cp, &bytes).unwrap();
     let (ok, err) = tflip(&["run", s, "--resume", o, "--frames", "3"]);
-    assert!(!ok && err.contains("checksum mismatch"), "{err}");
+    assert!(!ok && err.contains("not a usable checkpoint") && err.contains("damaged"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -172,7 +172,7 @@ fn a_failed_write_stops_the_run_and_lists_only_complete_frames() {
     let out = dir.join("out");
     // 150 KiB per file: the f64 particle frames grow past it as the emitter adds particles.
     let cmd = format!(
-        "trap '' XFSZ; ulimit -f 150; exec {BIN} run {} --out {} --precision f64 --checkpoint-every 0",
+        "trap '' XFSZ; ulimit -f 150; exec {BIN} run {} --out {} --precision f64 --compression zlib --checkpoint-every 0",
         scene.display(),
         out.display()
     );
@@ -186,8 +186,9 @@ fn a_failed_write_stops_the_run_and_lists_only_complete_frames() {
     let listed: Vec<&str> = pvd.split("file=\"").skip(1).map(|s| s.split('"').next().unwrap()).collect();
     assert!(listed.len() >= 2, "the limit should allow a few frames first: {pvd}");
     for f in &listed {
-        let text = std::fs::read_to_string(out.join(f)).unwrap_or_else(|e| panic!("{f} listed but unreadable: {e}"));
-        assert!(text.trim_end().ends_with("</VTKFile>"), "{f} is listed but incomplete");
+        let bytes = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f} listed but unreadable: {e}"));
+        assert!(bytes.trim_ascii_end().ends_with(b"</VTKFile>"), "{f} is listed but incomplete");
+        tflip_io::vtk::read_particles(&out.join(f)).unwrap_or_else(|e| panic!("{f} is listed but unreadable: {e}"));
     }
     let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     assert!(csv.ends_with('\n') && csv.lines().all(|l| l.split(',').count() == csv.lines().next().unwrap().split(',').count()));

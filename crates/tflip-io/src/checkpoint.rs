@@ -4,8 +4,11 @@
 //! the two `.pvd` indices, committed bytes of `metrics.csv`, output options).
 //!
 //! Emission needs no saved generator: each step's emitter stream is `Rng::stream(seed,
-//! step)`, a function of the step alone. Format: little-endian binary, magic
-//! `TFLIPCK1`, a trailing FNV-1a 64 checksum of everything before it; written atomically.
+//! step)`, a function of the step alone. Format: magic `TFLIPCK2` and the zlib stream of
+//! the record — little-endian binary, magic `TFLIPCK1`, a trailing FNV-1a 64 checksum of
+//! everything before it (zlib level 1: a third of the bytes on the 5.3 scene, 5.9 → 2.0 MB,
+//! for a few hundredths of a second per checkpoint). Uncompressed `TFLIPCK1` files (written
+//! before) are read as well. Written atomically.
 use crate::atomic::write_atomic;
 use crate::pvd::Pvd;
 use std::path::Path;
@@ -16,6 +19,8 @@ use tflip_projection::ProjectionReport;
 use tflip_sim::SimState;
 
 const MAGIC: &[u8; 8] = b"TFLIPCK1";
+/// The compressed container: this magic, then the zlib stream of a `TFLIPCK1` record.
+const MAGIC_ZLIB: &[u8; 8] = b"TFLIPCK2";
 
 /// FNV-1a 64 (scene identity and the checkpoint's checksum; not cryptographic).
 pub fn fnv1a(bytes: &[u8]) -> u64 {
@@ -155,7 +160,10 @@ pub fn encode(state: &SimState, out: &OutputState) -> Vec<u8> {
     }
     let sum = fnv1a(&w.0);
     w.u64(sum);
-    w.0
+    let mut z = flate2::write::ZlibEncoder::new(MAGIC_ZLIB.to_vec(), flate2::Compression::new(1));
+    // Writing into a Vec cannot fail.
+    std::io::Write::write_all(&mut z, &w.0).expect("in-memory zlib");
+    z.finish().expect("in-memory zlib")
 }
 
 /// Write a checkpoint atomically.
@@ -174,6 +182,17 @@ pub fn restore(path: &Path, state: &mut SimState, method: Method) -> Result<Outp
 
 /// [`restore`] from bytes.
 pub fn decode(bytes: &[u8], state: &mut SimState, method: Method) -> Result<OutputState, String> {
+    if let Some(z) = bytes.strip_prefix(MAGIC_ZLIB) {
+        let mut record = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(z), &mut record)
+            .map_err(|e| format!("damaged compressed record: {e}"))?;
+        return decode_record(&record, state, method);
+    }
+    decode_record(bytes, state, method)
+}
+
+/// A `TFLIPCK1` record.
+fn decode_record(bytes: &[u8], state: &mut SimState, method: Method) -> Result<OutputState, String> {
     if bytes.len() < MAGIC.len() + 8 || &bytes[..8] != MAGIC {
         return Err("wrong magic (not a tflip checkpoint)".into());
     }

@@ -1,6 +1,7 @@
 //! Output formats, one module each: VTK XML files ParaView and meshio read, the `.pvd`
 //! time-series index, CSV metrics, run checkpoints — all written so that a file is complete
 //! or absent ([`atomic`]).
+pub mod appended;
 pub mod atomic;
 pub mod checkpoint;
 pub mod csv;
