@@ -6,14 +6,15 @@
 //! ```
 //! use tflip::grid::{CellClass, CellClasses, GridDims, StaggeredVelocity, TensorField};
 //! use tflip::linsolve::{SolverKind, SolverParams};
-//! use tflip::projection::{ProjectionMethod, ProjectionSettings};
+//! use tflip::ops::Method;
+//! use tflip::projection::{backend, ProjectionSettings};
 //! let dims = GridDims::new([16, 16, 16], 1.0);
 //! let mut classes = CellClasses::closed_box(dims, CellClass::Fluid);
 //! for i in 1..15 { for j in 1..15 { classes.set([i, j, 14], CellClass::Empty); } }
 //! let tensors = TensorField::identity(dims);
 //! let mut vel = StaggeredVelocity::from_fn(dims, true, |x, _| (0.3 * x[0]).sin());
 //! let solver = SolverKind::BicgstabIlu0.build(SolverParams { rel_tol: 1e-10, max_iters: 2000 });
-//! let report = ProjectionMethod::FaceEdge.backend()
+//! let report = backend(Method::FaceEdge)
 //!     .project(&classes, &tensors, &mut vel, ProjectionSettings { dt: 0.01, rho: 1.0 }, solver.as_ref())
 //!     .unwrap();
 //! assert!(report.div_after.max_abs < 1e-8 * report.div_before.max_abs);

@@ -2,7 +2,7 @@
 mod common;
 use tflip::grid::{Axis, CellClass, CellClasses, GridDims, TensorField};
 use tflip::ops::gradient::raw_gradient;
-use tflip::ops::mask::{cell_mask, fold_boundary, local_index, CENTRE};
+use tflip::ops::mask::{cell_mask, fold_boundary, Offset27, CENTRE};
 use tflip::ops::{ComponentStatus, Method, OpContext, Point};
 
 fn fluid_box(n: usize) -> CellClasses {
@@ -70,8 +70,8 @@ fn wall_rows_are_classical_for_identity() {
     for method in [Method::FACE, Method::FacesOnly, Method::Isotropic] {
         let m = fold_boundary(&cell_mask(method, &ctx, c), &ctx, c);
         assert!((m[CENTRE] + 5.0).abs() < 1e-14, "{method}: centre {}", m[CENTRE]);
-        assert_eq!(m[local_index([1, 0, 0])], 0.0, "{method}");
-        assert!((m[local_index([-1, 0, 0])] - 1.0).abs() < 1e-14, "{method}");
+        assert_eq!(m[Offset27::of([1, 0, 0]).index()], 0.0, "{method}");
+        assert!((m[Offset27::of([-1, 0, 0]).index()] - 1.0).abs() < 1e-14, "{method}");
         assert!(m.iter().sum::<f64>().abs() < 1e-13, "{method}: Neumann row must annihilate constants");
     }
 }

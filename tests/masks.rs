@@ -3,7 +3,7 @@
 mod common;
 use common::Rng;
 use tflip::grid::{CellClass, CellClasses, GridDims, Tensor, TensorField};
-use tflip::ops::mask::{cell_mask, local_offset, CENTRE};
+use tflip::ops::mask::{cell_mask, Offset27, CENTRE};
 use tflip::ops::{Method, OpContext};
 
 /// Exact-arithmetic stencils come out of a few f64 operations: allow a few ulps.
@@ -19,7 +19,7 @@ fn block_mask(method: Method, h: f64, tensors: &[Tensor; 27]) -> [f64; 27] {
 
 fn stencil(centre: f64, face: f64, edge: f64, corner: f64, h: f64) -> [f64; 27] {
     std::array::from_fn(|i| {
-        let o = local_offset(i);
+        let o = Offset27::new(i).offset();
         let nz = o.iter().filter(|v| **v != 0).count();
         [centre, face, edge, corner][nz] / (h * h)
     })
@@ -30,7 +30,7 @@ fn assert_mask(name: &str, got: &[f64; 27], want: &[f64; 27]) {
         assert!(
             (got[i] - want[i]).abs() <= STENCIL_TOL * want[CENTRE].abs(),
             "{name}: weight {i} (offset {:?}) is {}, expected {}",
-            local_offset(i),
+            Offset27::new(i).offset(),
             got[i],
             want[i]
         );
@@ -84,7 +84,7 @@ fn quadratic_response(method: Method, t: &Tensor, s: &nalgebra::Matrix3<f64>) ->
     let m = block_mask(method, 1.0, &[*t; 27]);
     (0..27)
         .map(|i| {
-            let o = local_offset(i);
+            let o = Offset27::new(i).offset();
             let x = nalgebra::Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
             m[i] * 0.5 * (x.transpose() * s * x)[(0, 0)]
         })
@@ -143,7 +143,7 @@ fn min_symbol(method: Method, t: &Tensor) -> f64 {
                 let k = [a, b, c].map(|v| std::f64::consts::TAU * v as f64 / n as f64);
                 let s: f64 = -(0..27)
                     .map(|i| {
-                        let o = local_offset(i);
+                        let o = Offset27::new(i).offset();
                         m[i] * (k[0] * o[0] as f64 + k[1] * o[1] as f64 + k[2] * o[2] as f64).cos()
                     })
                     .sum::<f64>();

@@ -1,5 +1,6 @@
 use nalgebra::Matrix3;
-use tflip_grid::{Axis, CellClass, CellClasses, EdgeField, FaceField, StaggeredVelocity, TensorField};
+use tflip_grid::layout::velocity_components;
+use tflip_grid::{Axis, CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_linsolve::{CsrMatrix, LinearSolver, SolveError};
 use tflip_ops::divergence::surface_terms;
 use tflip_ops::gradient::{raw_gradient_each, t_gradient_each};
@@ -36,35 +37,18 @@ pub struct Gradients {
     pub projected: Vec<f64>,
 }
 
+/// The velocity rows in storage order ([`velocity_components`]): each stored sample's point
+/// and component.
 fn row_layout(dims: &tflip_grid::GridDims, edges: bool) -> Vec<(Point, Axis)> {
-    let mut rows = Vec::new();
-    let faces = FaceField::zeros(*dims);
-    for a in Axis::ALL {
-        for idx in 0..faces.face_u[a.index()].len() {
-            rows.push((Point::Face { axis: a, at: faces.cell_of(a, idx) }, a));
-        }
-    }
-    if edges {
-        let e = EdgeField::zeros(*dims);
-        for along in Axis::ALL {
-            let (ca, cb) = along.others();
-            for comp in [ca, cb] {
-                for idx in 0..e.edge_u[along.index()][0].len() {
-                    rows.push((Point::Edge { along, at: e.cell_of(along, idx) }, comp));
-                }
-            }
-        }
-    }
-    rows
+    velocity_components(dims, edges)
+        .iter()
+        .flat_map(|c| (0..c.lattice.len()).map(move |idx| (Point::of_sample(c.storage, c.lattice.cell_of(idx)), c.comp)))
+        .collect()
 }
 
 /// Flatten a velocity in storage order.
 pub fn flatten(v: &StaggeredVelocity) -> Vec<f64> {
-    let mut out: Vec<f64> = v.faces.face_u.iter().flatten().copied().collect();
-    if let Some(e) = &v.edges {
-        out.extend(e.edge_u.iter().flatten().flatten().copied());
-    }
-    out
+    velocity_components(&v.faces.dims, v.edges.is_some()).iter().flat_map(|c| v.component(c.storage).iter().copied()).collect()
 }
 
 impl Linearized {
@@ -284,7 +268,7 @@ impl Linearized {
         solver: &dyn LinearSolver,
         dt: &mut [Matrix3<f64>],
     ) -> Result<(), SolveError> {
-        use tflip_ops::mask::{face_pulse_mask, fold_boundary, local_offset};
+        use tflip_ops::mask::{face_pulse_mask, fold_boundary, Offset27};
         let lambda = self.adjoint_lambda(gbar, pbar, solver)?;
         let dims = ctx.dims;
         for (u, &ci) in self.unknown_cell.iter().enumerate() {
@@ -310,8 +294,7 @@ impl Linearized {
                         let mut mp = 0.0;
                         for (i, w) in m.iter().enumerate() {
                             if *w != 0.0 {
-                                let o = local_offset(i);
-                                if let Some(k) = dims.try_index([c[0] + o[0], c[1] + o[1], c[2] + o[2]]) {
+                                if let Some(k) = dims.try_index(Offset27::new(i).cell(c)) {
                                     mp += w * p_full[k];
                                 }
                             }

@@ -2,7 +2,7 @@
 use clap::Args;
 use nalgebra::Vector3;
 use serde::Deserialize;
-use tflip_grid::{CellClass, CellClasses, GridDims, Tensor, TensorField};
+use tflip_grid::{CellClass, CellClasses, GridDims, Offset27, Tensor, TensorField};
 use tflip_ops::mask::cell_mask;
 use tflip_ops::{Method, OpContext};
 
@@ -63,7 +63,7 @@ fn block_tensors(a: &MaskArgs) -> Result<[Tensor; 27], String> {
         }
         let mut out = [Tensor::IDENTITY; 27];
         for (i, m) in f.tensors.iter().enumerate() {
-            let off = [(i / 9) as i64 - 1, ((i / 3) % 3) as i64 - 1, (i % 3) as i64 - 1];
+            let off = Offset27::new(i).offset();
             out[i] = Tensor::from_row_major(m.row_major()).map_err(|e| format!("{}: tensor {i} (offset {off:?}): {e}", path.display()))?;
         }
         return Ok(out);
@@ -85,7 +85,7 @@ fn block_tensors(a: &MaskArgs) -> Result<[Tensor; 27], String> {
 pub fn block_mask(method: Method, h: f64, tensors: &[Tensor; 27]) -> [f64; 27] {
     let dims = GridDims::new([3, 3, 3], h);
     let classes = CellClasses::filled(dims, CellClass::Fluid);
-    let field = TensorField::from_fn(dims, |c| tensors[(c[0] * 9 + c[1] * 3 + c[2]) as usize]);
+    let field = TensorField::from_fn(dims, |c| tensors[Offset27::between([1, 1, 1], c).expect("a 3×3×3 grid").index()]);
     cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
 }
 

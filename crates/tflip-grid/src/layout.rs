@@ -34,6 +34,67 @@ pub fn staggered_index(shape: [usize; 3], c: Cell) -> Option<usize> {
     }
 }
 
+/// One of the 27 offsets `{−1, 0, 1}³` of a cell's 3×3×3 neighbourhood — the one place
+/// that numbers them. Masks (`[f64; 27]`), the block views of the operators and `tflip
+/// mask` use index `(di+1)·9 + (dj+1)·3 + (dk+1)` (dk fastest; the centre is 13).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Offset27(u8);
+
+impl Offset27 {
+    pub const COUNT: usize = 27;
+    pub const CENTRE: Offset27 = Offset27(13);
+
+    /// The offset of index `i` (< 27).
+    #[inline]
+    pub const fn new(i: usize) -> Offset27 {
+        debug_assert!(i < 27, "a 3×3×3 index is below 27");
+        Offset27(i as u8)
+    }
+    /// The offset `o` (each component in −1..=1; checked in debug builds, as it is on the
+    /// operators' hot path).
+    #[inline]
+    pub const fn of(o: [i64; 3]) -> Offset27 {
+        debug_assert!(o[0].abs() <= 1 && o[1].abs() <= 1 && o[2].abs() <= 1, "a 3×3×3 offset is in {{-1, 0, 1}}³");
+        Offset27(((o[0] + 1) * 9 + (o[1] + 1) * 3 + (o[2] + 1)) as u8)
+    }
+    /// `cell − centre` as an offset, `None` outside the block.
+    #[inline]
+    pub fn between(centre: Cell, cell: Cell) -> Option<Offset27> {
+        let o = [cell[0] - centre[0], cell[1] - centre[1], cell[2] - centre[2]];
+        o.iter().all(|v| v.abs() <= 1).then(|| Offset27::of(o))
+    }
+    #[inline]
+    pub const fn index(self) -> usize {
+        self.0 as usize
+    }
+    #[inline]
+    pub const fn offset(self) -> [i64; 3] {
+        let i = self.0 as i64;
+        [i / 9 - 1, (i / 3) % 3 - 1, i % 3 - 1]
+    }
+    /// The cell at this offset from `centre`.
+    #[inline]
+    pub fn cell(self, centre: Cell) -> Cell {
+        let o = self.offset();
+        [centre[0] + o[0], centre[1] + o[1], centre[2] + o[2]]
+    }
+    /// All 27, in index order.
+    pub fn all() -> impl Iterator<Item = Offset27> {
+        (0..27).map(Offset27::new)
+    }
+    /// All 27 in increasing linear index of the cell they reach (x fastest): the column
+    /// order of an assembled matrix row.
+    pub const BY_CELL_INDEX: [Offset27; 27] = {
+        let mut out = [Offset27(0); 27];
+        let mut n = 0;
+        while n < 27 {
+            out[n] = Offset27::of([(n % 3) as i64 - 1, ((n / 3) % 3) as i64 - 1, (n / 9) as i64 - 1]);
+            n += 1;
+        }
+        out
+    };
+}
+
 /// One staggered lattice of a grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lattice {
@@ -276,6 +337,27 @@ pub fn velocity_components(dims: &GridDims, with_edges: bool) -> Vec<ComponentLa
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The numbering of `tflip mask` and the masks: dk fastest, centre 13; the cell order is
+    /// x fastest and visits every offset once.
+    #[test]
+    fn offsets27_number_the_block_once() {
+        assert_eq!(Offset27::of([-1, -1, -1]).index(), 0);
+        assert_eq!(Offset27::of([0, 0, 1]).index(), 14);
+        assert_eq!(Offset27::of([1, 0, 0]).index(), 22);
+        assert_eq!(Offset27::CENTRE.offset(), [0, 0, 0]);
+        for o in Offset27::all() {
+            assert_eq!(Offset27::of(o.offset()), o);
+            assert_eq!(Offset27::between([5, 6, 7], o.cell([5, 6, 7])), Some(o));
+        }
+        assert_eq!(Offset27::between([5, 6, 7], [7, 6, 7]), None);
+        let dims = GridDims::new([4, 4, 4], 1.0);
+        let lin: Vec<usize> = Offset27::BY_CELL_INDEX.iter().map(|o| dims.index(o.cell([1, 1, 1]))).collect();
+        assert!(lin.windows(2).all(|w| w[0] < w[1]), "{lin:?}");
+        let mut seen: Vec<usize> = Offset27::BY_CELL_INDEX.iter().map(|o| o.index()).collect();
+        seen.sort();
+        assert_eq!(seen, (0..27).collect::<Vec<_>>());
+    }
 
     #[test]
     fn floor_matches_std() {

@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use std::fmt::Write;
 use std::path::Path;
 use tflip_grid::{CellClass, CellClasses, GridDims, Tensor, TensorField};
-use tflip_ops::mask::{cell_mask, local_offset, CENTRE};
+use tflip_ops::mask::{cell_mask, Offset27, CENTRE};
 use tflip_ops::{Method, OpContext};
 use tflip_projection::assemble;
 
@@ -43,7 +43,7 @@ fn block_mask(method: Method, t: Tensor) -> [f64; 27] {
 fn stencil_deviation(m: &[f64; 27], centre: f64, face: f64, edge: f64) -> f64 {
     (0..27)
         .map(|i| {
-            let nz = local_offset(i).iter().filter(|v| **v != 0).count();
+            let nz = Offset27::new(i).offset().iter().filter(|v| **v != 0).count();
             (m[i] - [centre, face, edge, 0.0][nz]).abs()
         })
         .fold(0.0, f64::max)

@@ -1,7 +1,7 @@
 //! 27-weight T-Laplacian masks (eqs. 3.7–3.12 and 4.7–4.9), 1/m².
 //!
-//! Weights are indexed by the offset `(di, dj, dk) ∈ {−1,0,1}³` of the cell from the centre,
-//! `index = (di+1)·9 + (dj+1)·3 + (dk+1)` (dk fastest; the centre is 13), as in `tflip mask`.
+//! Weights are indexed by the offset of the cell from the centre, numbered by
+//! [`Offset27`] (dk fastest; the centre is 13), as in `tflip mask`.
 //!
 //! For the consistent methods the mask of a cell is computed as the divergence (eq. 3.10 or
 //! 4.12) of the T-gradients (eqs. 4.3, 4.5) at its surface points, which is exactly what the
@@ -12,21 +12,11 @@ use crate::gradient::raw_gradient_each;
 use crate::method::{MaskScale, Method};
 use crate::point::{BlockView, CellView, ComponentStatus, OpContext};
 use nalgebra::Matrix3;
+pub use tflip_grid::Offset27;
 use tflip_grid::{offset, Axis, Cell, CellClass};
 
-/// Index of an offset in the 27-array.
-#[inline]
-pub fn local_index(off: [i64; 3]) -> usize {
-    ((off[0] + 1) * 9 + (off[1] + 1) * 3 + (off[2] + 1)) as usize
-}
-
-/// Offset of an index of the 27-array.
-#[inline]
-pub fn local_offset(i: usize) -> [i64; 3] {
-    [(i / 9) as i64 - 1, ((i / 3) % 3) as i64 - 1, (i % 3) as i64 - 1]
-}
-
-pub const CENTRE: usize = 13;
+/// Index of the mask's centre weight.
+pub const CENTRE: usize = Offset27::CENTRE.index();
 
 /// The mask of cell `c` under the current cell classes, before boundary folding.
 ///
@@ -74,7 +64,7 @@ fn composed_mask(method: Method, ctx: &OpContext, c: Cell) -> [f64; 27] {
             let s: f64 = free.iter().map(|(comp, coef)| coef * t_m[(comp.index(), d.index())]).sum();
             if s != 0.0 {
                 raw_gradient_each(method, ctx, &point, d, &mut |cell, w| {
-                    m[local_index([cell[0] - c[0], cell[1] - c[1], cell[2] - c[2]])] += s * w;
+                    m[Offset27::between(c, cell).expect("a mask stays in its block").index()] += s * w;
                 });
             }
         }
@@ -95,11 +85,11 @@ pub fn face_pulse_mask(ctx: &impl CellView, c: Cell, scale: MaskScale) -> [f64; 
         let hi = offset(lo, d.unit());
         match (in_block(lo), in_block(hi)) {
             (true, true) => {
-                m[local_index(lo)] += 0.5 * w;
-                m[local_index(hi)] += 0.5 * w;
+                m[Offset27::of(lo).index()] += 0.5 * w;
+                m[Offset27::of(hi).index()] += 0.5 * w;
             }
-            (true, false) => m[local_index(lo)] += w,
-            (false, true) => m[local_index(hi)] += w,
+            (true, false) => m[Offset27::of(lo).index()] += w,
+            (false, true) => m[Offset27::of(hi).index()] += w,
             (false, false) => unreachable!("a neighbour's face always touches the block"),
         }
     };
@@ -137,7 +127,7 @@ pub fn fold_boundary(mask: &[f64; 27], ctx: &impl CellView, c: Cell) -> [f64; 27
         if i == CENTRE {
             continue;
         }
-        match ctx.class(offset(c, local_offset(i))) {
+        match ctx.class(Offset27::new(i).cell(c)) {
             CellClass::Fluid => {}
             CellClass::Empty => out[i] = 0.0,
             CellClass::Solid => {

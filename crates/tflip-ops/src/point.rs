@@ -1,7 +1,8 @@
 //! Surface points of a cell (face and edge centres), what they store and their boundary
 //! status (eqs. 3.16–3.17, 4.10–4.11).
 use nalgebra::Matrix3;
-use tflip_grid::{offset, Axis, Cell, CellClass, CellClasses, GridDims, StaggeredVelocity, TensorField};
+use tflip_grid::layout::Storage;
+use tflip_grid::{offset, Axis, Cell, CellClass, CellClasses, GridDims, Offset27, StaggeredVelocity, TensorField};
 
 /// A face or edge centre, addressed as in [`tflip_grid::FaceField`] / [`tflip_grid::EdgeField`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -87,18 +88,17 @@ impl BlockView {
     pub fn new(ctx: &OpContext, centre: Cell) -> Self {
         let mut classes = [CellClass::Solid; 27];
         let mut tensors = [Matrix3::identity(); 27];
-        for i in 0..27 {
-            let c = [centre[0] + (i / 9) as i64 - 1, centre[1] + ((i / 3) % 3) as i64 - 1, centre[2] + (i % 3) as i64 - 1];
-            classes[i] = ctx.class(c);
-            tensors[i] = *ctx.tensor(c);
+        for o in Offset27::all() {
+            let c = o.cell(centre);
+            classes[o.index()] = ctx.class(c);
+            tensors[o.index()] = *ctx.tensor(c);
         }
         BlockView { centre, h: ctx.dims.h, classes, tensors }
     }
     /// Replace every tensor of the block (for derivatives of masks that are linear in them).
     pub fn set_tensors(&mut self, f: impl Fn(Cell) -> Matrix3<f64>) {
-        for i in 0..27 {
-            let c = [self.centre[0] + (i / 9) as i64 - 1, self.centre[1] + ((i / 3) % 3) as i64 - 1, self.centre[2] + (i % 3) as i64 - 1];
-            self.tensors[i] = f(c);
+        for o in Offset27::all() {
+            self.tensors[o.index()] = f(o.cell(self.centre));
         }
     }
     /// True when all 27 cells are fluid.
@@ -107,9 +107,8 @@ impl BlockView {
     }
     #[inline]
     fn local(&self, c: Cell) -> usize {
-        let o = [c[0] - self.centre[0] + 1, c[1] - self.centre[1] + 1, c[2] - self.centre[2] + 1];
-        debug_assert!(o.iter().all(|v| (0..3).contains(v)), "cell {c:?} outside the block of {:?}", self.centre);
-        (o[0] * 9 + o[1] * 3 + o[2]) as usize
+        debug_assert!(Offset27::between(self.centre, c).is_some(), "cell {c:?} outside the block of {:?}", self.centre);
+        Offset27::of([c[0] - self.centre[0], c[1] - self.centre[1], c[2] - self.centre[2]]).index()
     }
 }
 
@@ -129,6 +128,16 @@ impl CellView for BlockView {
 }
 
 impl Point {
+    /// The point of the stored sample at lattice coordinates `at` of the component stored
+    /// as `s` ([`tflip_grid::layout::velocity_components`]).
+    #[inline]
+    pub fn of_sample(s: Storage, at: Cell) -> Point {
+        match s {
+            Storage::Face(axis) => Point::Face { axis, at },
+            Storage::Edge { along, .. } => Point::Edge { along, at },
+        }
+    }
+
     /// Incident cells: 2 for a face `[low, high]`, 4 for an edge `[c00, c10, c01, c11]`
     /// (`c10` is displaced along `a`, `c01` along `b`; `c11 = at`).
     pub fn incident(&self) -> ([Cell; 4], usize) {

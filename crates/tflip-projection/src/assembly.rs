@@ -2,22 +2,10 @@
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
-use tflip_grid::{offset, CellClass};
+use tflip_grid::{CellClass, Offset27};
 use tflip_linsolve::CsrMatrix;
-use tflip_ops::mask::{cell_mask, fold_boundary, local_offset};
+use tflip_ops::mask::{cell_mask, fold_boundary};
 use tflip_ops::{Method, OpContext};
-
-/// Mask indices ordered by increasing linear cell index of the offset (x fastest).
-const BY_CELL_INDEX: [usize; 27] = {
-    let mut out = [0; 27];
-    let mut n = 0;
-    while n < 27 {
-        let (di, dj, dk) = (n % 3, (n / 3) % 3, n / 9);
-        out[n] = di * 9 + dj * 3 + dk;
-        n += 1;
-    }
-    out
-};
 
 /// The assembled system and the numbering of its unknowns.
 #[derive(Clone, Debug)]
@@ -100,11 +88,11 @@ fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoi
     for (&ci, m) in unknown_cell.iter().zip(masks) {
         let c = dims.cell(ci);
         // Visit offsets with dk slowest and di fastest: increasing cell (and unknown) index.
-        for &i in &BY_CELL_INDEX {
-            let w = &m[i];
+        for o in Offset27::BY_CELL_INDEX {
+            let w = &m[o.index()];
             if *w != 0.0 {
                 // Only fluid neighbours (and the centre) survive fold_boundary.
-                col_idx.push(cell_unknown[dims.index(offset(c, local_offset(i)))]);
+                col_idx.push(cell_unknown[dims.index(o.cell(c))]);
                 vals.push(-w);
             }
         }
@@ -117,8 +105,8 @@ fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoi
 
 /// All 27 cells of the block around `c` are fluid with identity tensors.
 fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
-    (0..27).all(|i| {
-        let nb = offset(c, local_offset(i));
+    Offset27::all().all(|o| {
+        let nb = o.cell(c);
         ctx.classes.get(nb) == CellClass::Fluid && ctx.tensors.get(nb).eq(&nalgebra::Matrix3::identity())
     })
 }
@@ -222,8 +210,7 @@ impl MaskCache {
         self.block_id = (0..dims.num_cells())
             .map(|i| {
                 let c = dims.cell(i);
-                let key: [u32; 27] =
-                    std::array::from_fn(|k| dims.try_index(offset(c, local_offset(k))).map_or(outside, |j| cell_tensor[j]));
+                let key: [u32; 27] = std::array::from_fn(|k| dims.try_index(Offset27::new(k).cell(c)).map_or(outside, |j| cell_tensor[j]));
                 let next = block_ids.len() as u32;
                 *block_ids.entry(key).or_insert(next)
             })
@@ -235,13 +222,13 @@ impl MaskCache {
 
 /// The 27 classes of the block around `c`, 2 bits each (outside the grid: solid).
 fn class_pattern(ctx: &OpContext, c: tflip_grid::Cell) -> u64 {
-    (0..27).fold(0u64, |acc, k| {
-        let v = match ctx.classes.get(offset(c, local_offset(k))) {
+    Offset27::all().fold(0u64, |acc, o| {
+        let v = match ctx.classes.get(o.cell(c)) {
             CellClass::Fluid => 0,
             CellClass::Empty => 1,
             CellClass::Solid => 2,
         };
-        acc | (v << (2 * k))
+        acc | (v << (2 * o.index()))
     })
 }
 

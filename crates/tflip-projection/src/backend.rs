@@ -1,6 +1,7 @@
 //! The projection backends.
 use crate::assembly::{assemble, assemble_cached, MaskCache, TPoissonSystem};
-use crate::stats::{divergence_field, for_each_component, neumann_to_solid, DivergenceStats};
+use crate::boundary::{for_each_component, neumann_to_solid};
+use crate::stats::{divergence_field, DivergenceStats};
 use serde::Serialize;
 use std::fmt;
 use std::sync::Mutex;
@@ -108,42 +109,12 @@ pub trait ProjectionBackend: Send + Sync {
     ) -> Result<ProjectionReport, ProjectionError>;
 }
 
-/// The registered backends.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum ProjectionMethod {
-    FaceEdge,
-    FacesOnly,
-    Face(tflip_ops::FaceReading),
-    Isotropic,
-}
-
-impl ProjectionMethod {
-    /// The method's backend, keeping a [`MaskCache`] across projections.
-    pub fn backend(self) -> Box<dyn ProjectionBackend> {
-        Box::new(CachedProjection::new(self.into()))
-    }
-}
-
-impl From<ProjectionMethod> for Method {
-    fn from(m: ProjectionMethod) -> Method {
-        match m {
-            ProjectionMethod::FaceEdge => Method::FaceEdge,
-            ProjectionMethod::FacesOnly => Method::FacesOnly,
-            ProjectionMethod::Face(r) => Method::Face(r),
-            ProjectionMethod::Isotropic => Method::Isotropic,
-        }
-    }
-}
-
-impl From<Method> for ProjectionMethod {
-    fn from(m: Method) -> ProjectionMethod {
-        match m {
-            Method::FaceEdge => ProjectionMethod::FaceEdge,
-            Method::FacesOnly => ProjectionMethod::FacesOnly,
-            Method::Face(r) => ProjectionMethod::Face(r),
-            Method::Isotropic => ProjectionMethod::Isotropic,
-        }
-    }
+/// The backend of `method`, keeping a [`MaskCache`] across projections. Every method of
+/// [`Method`] has one (they differ only in the operator definitions of `tflip-ops`); a
+/// method with another kind of solve would implement [`ProjectionBackend`] and be returned
+/// here.
+pub fn backend(method: Method) -> Box<dyn ProjectionBackend> {
+    Box::new(CachedProjection::new(method))
 }
 
 /// The backend of every stencil method: assemble with [`assemble`], solve, subtract the

@@ -8,6 +8,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::fmt;
+use tflip_grid::layout::{velocity_components, Storage};
 use tflip_grid::{CellClass, CellClasses, EdgeField, FaceField, StaggeredVelocity, Tensor, TensorField};
 use tflip_linsolve::CsrMatrix;
 use tflip_ops::Method;
@@ -151,17 +152,11 @@ pub fn project(
     Python::attach(|py| {
         let run = || -> PyResult<RefProjection> {
             let m = module(py)?;
-            let faces = PyList::empty(py);
-            for a in 0..3 {
-                faces.append(PyArray1::from_slice(py, &vel.faces.face_u[a]))?;
-            }
-            let edges = PyList::empty(py);
-            if let Some(e) = &vel.edges {
-                for a in 0..3 {
-                    for s in 0..2 {
-                        edges.append(PyArray1::from_slice(py, &e.edge_u[a][s]))?;
-                    }
-                }
+            // The components in storage order: three face lists, then the edges' (along, slot).
+            let (faces, edges) = (PyList::empty(py), PyList::empty(py));
+            for c in velocity_components(&dims, vel.edges.is_some()) {
+                let list = if matches!(c.storage, Storage::Face(_)) { &faces } else { &edges };
+                list.append(PyArray1::from_slice(py, vel.component(c.storage)))?;
             }
             let kwargs = PyDict::new(py);
             kwargs.set_item("solver", solver.name())?;
@@ -190,17 +185,23 @@ pub fn project(
             let matrix = CsrMatrix { nrows: n, ncols: n, row_ptr: indptr, col_idx: indices, vals: f64s(&get("data")?)? };
             let mut velocity =
                 StaggeredVelocity { faces: FaceField::zeros(dims), edges: method.uses_edges().then(|| EdgeField::zeros(dims)) };
-            let fl = get("faces")?.cast_into::<PyList>()?;
-            for a in 0..3 {
-                velocity.faces.face_u[a] = f64s(&fl.get_item(a)?)?;
-            }
-            if let Some(e) = velocity.edges.as_mut() {
-                let el = get("edges")?.cast_into::<PyList>()?;
-                for a in 0..3 {
-                    for s in 0..2 {
-                        e.edge_u[a][s] = f64s(&el.get_item(2 * a + s)?)?;
-                    }
+            let (fl, el) = (get("faces")?.cast_into::<PyList>()?, get("edges")?.cast_into::<PyList>()?);
+            let (mut nf, mut ne) = (0, 0);
+            for c in velocity_components(&dims, method.uses_edges()) {
+                let (list, k) = if matches!(c.storage, Storage::Face(_)) { (&fl, &mut nf) } else { (&el, &mut ne) };
+                let item = list.get_item(*k)?;
+                *k += 1;
+                let values = f64s(&item)?;
+                let dst = velocity.component_mut(c.storage);
+                if values.len() != dst.len() {
+                    return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                        "{:?}: {} values, expected {}",
+                        c.storage,
+                        values.len(),
+                        dst.len()
+                    )));
                 }
+                dst.copy_from_slice(&values);
             }
             Ok(RefProjection {
                 matrix,

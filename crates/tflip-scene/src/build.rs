@@ -3,7 +3,6 @@ use crate::config::{CellBox, Scene};
 use crate::fields::build_tensor_field;
 use tflip_grid::{Cell, CellClass, CellClasses, GridDims};
 use tflip_ops::Method;
-use tflip_projection::ProjectionMethod;
 use tflip_sim::advection::Deflection;
 use tflip_sim::emitter::Emitter;
 use tflip_sim::particles::Particles;
@@ -100,7 +99,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
         stages.push(Box::new(TopPush { force, projection: tflip_projection::StencilProjection { method } }));
     }
     stages.push(Box::new(Project {
-        backend: ProjectionMethod::from(method).backend(),
+        backend: tflip_projection::backend(method),
         solid_rest: solid_rest(),
         solver,
         warm_start: scene.warm_start,

@@ -1,0 +1,132 @@
+//! The projection's boundary rules on the stored velocity: Neumann components set to the
+//! solids' velocity, the simulator's static solids put at rest, and the walk over every
+//! component that can touch fluid (the update and the surface rules use it).
+use rayon::prelude::*;
+use tflip_grid::layout::{velocity_components, Storage};
+use tflip_grid::{Axis, CellClass, StaggeredVelocity};
+use tflip_ops::{ComponentStatus, Method, OpContext, Point};
+
+/// Set every Neumann component to the solid velocity (0: solids are static, thesis §5). This
+/// is the projection's own boundary rule (the `N` of the explicit operators).
+pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
+    for_each_component(method, ctx, vel, |st, u, _| {
+        if st == ComponentStatus::Neumann {
+            *u = 0.0;
+        }
+    });
+}
+
+/// The simulator's static solids (METHOD.md: "solid faces and edges are static"): every
+/// Neumann component, and every component with a solid incident cell and no fluid one (inside
+/// a wall, or on a solid's face towards air), is set to the solid velocity 0
+/// (docs/deviations.md S11). Without the second part, gravity accumulates in the samples
+/// inside walls and G2P hands it to the particles next to them: a column of water at rest
+/// does not stay at rest. The samples with a solid incident cell are found once (solids are
+/// static); each step only their status is evaluated.
+/// The static solids with every other cell fluid (to ask a point's Neumann status).
+struct SolidsAndFluid<'a>(&'a tflip_grid::CellClasses, nalgebra::Matrix3<f64>);
+impl tflip_ops::CellView for SolidsAndFluid<'_> {
+    fn h(&self) -> f64 {
+        self.0.dims.h
+    }
+    fn class(&self, c: tflip_grid::Cell) -> CellClass {
+        match self.0.get(c) {
+            CellClass::Solid => CellClass::Solid,
+            _ => CellClass::Fluid,
+        }
+    }
+    fn tensor(&self, _: tflip_grid::Cell) -> &nalgebra::Matrix3<f64> {
+        &self.1 // the status reads no tensor
+    }
+}
+
+pub struct SolidRest {
+    /// Per stored component: the samples with a solid incident cell.
+    samples: Vec<(Storage, Vec<SolidSample>)>,
+}
+
+/// A sample with a solid incident cell: its index, its non-solid incident cells (at most 3)
+/// and whether it is Neumann once fluid touches it (a static property of the solids).
+struct SolidSample {
+    idx: usize,
+    open: [usize; 3],
+    n_open: u8,
+    neumann: bool,
+}
+
+impl SolidRest {
+    pub fn new(method: Method, solids: &tflip_grid::CellClasses, with_edges: bool) -> Self {
+        let dims = solids.dims;
+        let samples = velocity_components(&dims, method.uses_edges() && with_edges)
+            .into_iter()
+            .map(|c| {
+                let full = [0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]];
+                let list = c
+                    .lattice
+                    .samples_in(full)
+                    .filter_map(|(idx, at)| {
+                        let p = Point::of_sample(c.storage, at);
+                        let (cells, n) = p.incident();
+                        let solid = |x: &tflip_grid::Cell| solids.get(*x) == CellClass::Solid;
+                        if !cells[..n].iter().any(solid) {
+                            return None;
+                        }
+                        let mut open = [0; 3];
+                        let mut n_open = 0;
+                        for x in cells[..n].iter().filter(|x| !solid(x)) {
+                            open[n_open] = dims.index(*x);
+                            n_open += 1;
+                        }
+                        // The status the projection gives it once fluid touches it (Neumann
+                        // depends on the solids only): every non-solid cell seen as fluid.
+                        let neumann = n_open > 0
+                            && p.status(&SolidsAndFluid(solids, nalgebra::Matrix3::identity()), c.comp) == ComponentStatus::Neumann;
+                        Some(SolidSample { idx, open, n_open: n_open as u8, neumann })
+                    })
+                    .collect();
+                (c.storage, list)
+            })
+            .collect();
+        SolidRest { samples }
+    }
+
+    /// Put the solids at rest in `vel` for the current classes.
+    pub fn apply(&self, ctx: &OpContext, vel: &mut StaggeredVelocity) {
+        let classes = &ctx.classes.classes;
+        for (storage, list) in &self.samples {
+            let values = vel.component_mut(*storage);
+            for s in list {
+                let fluid = s.open[..s.n_open as usize].iter().any(|&i| classes[i] == CellClass::Fluid);
+                // Inactive (no fluid) or Neumann: the solid's velocity. Free edges keep theirs.
+                if !fluid || s.neumann {
+                    values[s.idx] = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/// Visit every stored component that can touch a fluid cell (inside the fluid cells'
+/// bounding box, [`tflip_grid::Lattice::touching`]) with its point, status and a mutable
+/// reference, in parallel over z-planes. Components outside are `Inactive` and not visited.
+pub(crate) fn for_each_component(
+    method: Method,
+    ctx: &OpContext,
+    vel: &mut StaggeredVelocity,
+    f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
+) {
+    let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return };
+    let dims = ctx.dims;
+    for c in velocity_components(&dims, method.uses_edges() && vel.edges.is_some()) {
+        let Some([bx, by, bz]) = c.lattice.touching(lo, hi) else { continue };
+        let (sx, plane) = (c.lattice.shape[0], c.lattice.plane());
+        vel.component_mut(c.storage).par_chunks_mut(plane).enumerate().skip(bz.start).take(bz.len()).for_each(|(z, values)| {
+            for y in by.clone() {
+                for x in bx.clone() {
+                    let p = Point::of_sample(c.storage, [x as i64, y as i64, z as i64]);
+                    f(p.status(ctx, c.comp), &mut values[x + sx * y], (p, c.comp));
+                }
+            }
+        });
+    }
+}
