@@ -54,9 +54,9 @@ pub trait LinearSolver: Send + Sync {
     }
 }
 
-/// The registered solvers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// The registered solvers. One spelling everywhere ([`SolverKind::name`], parsed by
+/// `FromStr`; serde goes through the same two).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SolverKind {
     /// BiCGSTAB with ILU(0) right preconditioning (the thesis's choice; any matrix).
     BicgstabIlu0,
@@ -106,6 +106,18 @@ impl SolverKind {
     /// Whether the solver requires a symmetric positive definite matrix.
     pub fn needs_spd(self) -> bool {
         matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi | SolverKind::PcgAmg)
+    }
+}
+
+impl Serialize for SolverKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for SolverKind {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
     }
 }
 

@@ -1,11 +1,12 @@
 //! The projection methods and the readings of the thesis they can be run under.
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 use std::str::FromStr;
 
-/// Which discretization of the T-Poisson problem to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// Which discretization of the T-Poisson problem to use. One spelling everywhere — scene
+/// files, the command line, JSON reports: [`Method::name`], parsed by `FromStr` (serde goes
+/// through the same two).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Method {
     /// Chapter 4: 6 faces + 12 edges (18-point divergence, 19-point stencil for T = I).
     FaceEdge,
@@ -55,6 +56,18 @@ impl fmt::Display for Method {
     }
 }
 
+impl Serialize for Method {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 impl FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
@@ -70,7 +83,7 @@ impl FromStr for Method {
 }
 
 /// How to read the two ambiguous places of chapter 3 (docs/deviations.md, D1 and D2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct FaceReading {
     pub mask_scale: MaskScale,
     pub tangential: TangentialAverage,
@@ -85,7 +98,7 @@ impl FaceReading {
 }
 
 /// Scale of the Φ-mapped face mask.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MaskScale {
     /// Multiply by 4, so that T = I gives the 7-point Laplacian (centre −6/h²).
     Classical,
@@ -94,7 +107,7 @@ pub enum MaskScale {
 }
 
 /// Divisor of the tangential components of the face gradient (eq. 3.13).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum TangentialAverage {
     /// Sum of the two incident cells' central differences over 4h (the mean; as in eq. 4.2).
     Mean,

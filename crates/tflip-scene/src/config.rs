@@ -4,6 +4,7 @@ use serde::Deserialize;
 use tflip_grid::{Tensor, TensorError};
 use tflip_linsolve::{SolverKind, SolverParams};
 use tflip_ops::Method;
+use tflip_sim::advection::Reading;
 use tflip_sim::surface::EtaOtherwise;
 
 /// Cell index range `[min, max)` per axis.
@@ -81,9 +82,9 @@ pub struct FluidSection {
 #[serde(deny_unknown_fields)]
 pub struct ProjectionSection {
     /// face-edge, faces-only, face, face-literal or isotropic.
-    pub method: String,
+    pub method: Method,
     #[serde(default = "bicgstab")]
-    pub solver: String,
+    pub solver: SolverKind,
     #[serde(default = "tol")]
     pub tolerance: f64,
     #[serde(default = "iters")]
@@ -102,14 +103,14 @@ pub struct EffectsSection {
     #[serde(default)]
     pub surface_condition: bool,
     /// Face method, u·n ≤ 0: "unchanged" (default) or "zero" (literal).
-    pub eta_otherwise: Option<String>,
+    pub eta_otherwise: Option<EtaOtherwise>,
     /// Deflection `T u − u` in the advection (eq. 3.20).
     #[serde(default)]
     pub tensor_advection: bool,
     /// "acceleration" (default: the particle velocity takes the deflection too, as §2.6 and
     /// §5.1.2 describe) or "path" (eq. 3.20 as printed, the stage velocities only):
     /// docs/deviations.md S16.
-    pub tensor_advection_reading: Option<String>,
+    pub tensor_advection_reading: Option<Reading>,
     pub radial: Option<RadialSection>,
     /// Push on the top surface of the body, newtons per face: a pressure F / h² above it
     /// (§5.1.4, docs/deviations.md S4).
@@ -158,21 +159,21 @@ pub enum TensorRule {
     Uniform {
         tensor: TensorSpec,
         #[serde(default)]
-        region: Option<String>,
+        region: Region,
     },
     Box {
         min: [i64; 3],
         max: [i64; 3],
         tensor: TensorSpec,
         #[serde(default)]
-        region: Option<String>,
+        region: Region,
     },
     Layer {
-        axis: String,
+        axis: LayerAxis,
         index: i64,
         tensor: TensorSpec,
         #[serde(default)]
-        region: Option<String>,
+        region: Region,
     },
     /// §5.1.3, eq. 5.1: planar tensors (λ1 = λ2 = 1, λ3) on the paraboloid, e3 = its normal.
     Paraboloid { lambda3: f64 },
@@ -184,7 +185,7 @@ pub enum TensorRule {
         k_max: i64,
         eigenvalues: [f64; 3],
         #[serde(default)]
-        region: Option<String>,
+        region: Region,
     },
     /// §5.1.4: isotropic `background` for `k_min ≤ k ≤ k_max`, crossed by `count` straight
     /// tubes of isotropic 1 with `radius` (cells), polar angles in [angle_min, angle_max]
@@ -210,8 +211,8 @@ fn twenty() -> usize {
 fn alpha() -> f64 {
     0.05
 }
-fn bicgstab() -> String {
-    "bicgstab-ilu0".into()
+fn bicgstab() -> SolverKind {
+    SolverKind::BicgstabIlu0
 }
 fn tol() -> f64 {
     1e-10
@@ -220,12 +221,24 @@ fn iters() -> usize {
     2000
 }
 
-/// A region restriction of a tensor rule.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A region restriction of a tensor rule: `"all"` (the default) or `"j<=i"`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
 pub enum Region {
+    #[default]
+    #[serde(rename = "all")]
     All,
     /// `j ≤ i` (§5.2.3, §5.3).
+    #[serde(rename = "j<=i")]
     JLeI,
+}
+
+/// The axis a `layer` rule is normal to: `"x"`, `"y"` or `"z"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LayerAxis {
+    X,
+    Y,
+    Z,
 }
 
 /// A validated tensor rule.
@@ -501,13 +514,6 @@ impl V<'_> {
             _ => Err(self.err(key, "expected either `isotropic = g` or `eigenvalues = [l1, l2, l3]` (with optional e1, e2)")),
         }
     }
-    fn region(&self, key: &str, r: &Option<String>) -> Result<Region, SceneError> {
-        match r.as_deref() {
-            None | Some("all") => Ok(Region::All),
-            Some("j<=i") => Ok(Region::JLeI),
-            Some(o) => Err(self.err(key, format!("unknown region '{o}' (expected \"all\" or \"j<=i\")"))),
-        }
-    }
 }
 
 impl SceneFile {
@@ -556,8 +562,7 @@ impl SceneFile {
         for (i, b) in self.solids.iter().enumerate() {
             v.cell_box(&format!("solids[{i}]"), b, n)?;
         }
-        let method: Method = self.projection.method.parse().map_err(|e: String| v.err("projection.method", e))?;
-        let solver: SolverKind = self.projection.solver.parse().map_err(|e: String| v.err("projection.solver", e))?;
+        let (method, solver) = (self.projection.method, self.projection.solver);
         let tolerance = v.positive("projection.tolerance", self.projection.tolerance)?;
         if tolerance >= 1.0 {
             return Err(v.err("projection.tolerance", format!("expected a relative tolerance below 1, got {tolerance}")));
@@ -565,17 +570,10 @@ impl SceneFile {
         v.count("projection.max_iterations", self.projection.max_iterations, 1, limits::MAX_ITERATIONS)?;
         let fx = &self.effects;
         let gravity = fx.gravity.map(|g| v.bounded("effects.gravity", g, limits::ACCELERATION, " m/s²")).transpose()?;
-        let eta_otherwise = match fx.eta_otherwise.as_deref() {
-            None | Some("unchanged") => EtaOtherwise::Unchanged,
-            Some("zero") => EtaOtherwise::Zero,
-            Some(o) => return Err(v.err("effects.eta_otherwise", format!("expected \"unchanged\" or \"zero\", got '{o}'"))),
-        };
-        let tensor_advection_reading = match fx.tensor_advection_reading.as_deref() {
-            // The acceleration reading by default: it reproduces more of chapter 5's described
-            // behaviours than the printed one (docs/deviations.md S16, `tflip behaviours`).
-            None => tflip_sim::advection::Reading::Acceleration,
-            Some(r) => r.parse().map_err(|e: String| v.err("effects.tensor_advection_reading", e))?,
-        };
+        let eta_otherwise = fx.eta_otherwise.unwrap_or(EtaOtherwise::Unchanged);
+        // The acceleration reading by default: it reproduces more of chapter 5's described
+        // behaviours than the printed one (docs/deviations.md S16, `tflip behaviours`).
+        let tensor_advection_reading = fx.tensor_advection_reading.unwrap_or(Reading::Acceleration);
         if fx.tensor_advection_reading.is_some() && !fx.tensor_advection {
             return Err(v.err("effects.tensor_advection_reading", "only meaningful with effects.tensor_advection = true"));
         }
@@ -606,28 +604,15 @@ impl SceneFile {
         for (i, r) in self.tensors.iter().enumerate() {
             let k = format!("tensors[{i}]");
             rules.push(match r {
-                TensorRule::Uniform { tensor, region } => Rule::Box {
-                    min: [0; 3],
-                    max: n.map(|s| s as i64),
-                    tensor: v.tensor(&format!("{k}.tensor"), tensor)?,
-                    region: v.region(&format!("{k}.region"), region)?,
-                },
+                TensorRule::Uniform { tensor, region } => {
+                    Rule::Box { min: [0; 3], max: n.map(|s| s as i64), tensor: v.tensor(&format!("{k}.tensor"), tensor)?, region: *region }
+                }
                 TensorRule::Box { min, max, tensor, region } => {
                     v.cell_box(&k, &CellBox { min: *min, max: *max }, n)?;
-                    Rule::Box {
-                        min: *min,
-                        max: *max,
-                        tensor: v.tensor(&format!("{k}.tensor"), tensor)?,
-                        region: v.region(&format!("{k}.region"), region)?,
-                    }
+                    Rule::Box { min: *min, max: *max, tensor: v.tensor(&format!("{k}.tensor"), tensor)?, region: *region }
                 }
                 TensorRule::Layer { axis, index, tensor, region } => {
-                    let a = match axis.as_str() {
-                        "x" => 0,
-                        "y" => 1,
-                        "z" => 2,
-                        o => return Err(v.err(format!("{k}.axis"), format!("expected \"x\", \"y\" or \"z\", got '{o}'"))),
-                    };
+                    let a = *axis as usize;
                     if *index < 0 || *index >= n[a] as i64 {
                         return Err(v.err(format!("{k}.index"), format!("expected 0 ≤ index < {}, got {index}", n[a])));
                     }
@@ -635,12 +620,7 @@ impl SceneFile {
                     let mut max = n.map(|s| s as i64);
                     min[a] = *index;
                     max[a] = *index + 1;
-                    Rule::Box {
-                        min,
-                        max,
-                        tensor: v.tensor(&format!("{k}.tensor"), tensor)?,
-                        region: v.region(&format!("{k}.region"), region)?,
-                    }
+                    Rule::Box { min, max, tensor: v.tensor(&format!("{k}.tensor"), tensor)?, region: *region }
                 }
                 TensorRule::Paraboloid { lambda3 } => {
                     v.eigenvalues(&format!("{k}.lambda3"), &[*lambda3])?;
@@ -654,13 +634,7 @@ impl SceneFile {
                     v.eigenvalues(&format!("{k}.eigenvalues"), eigenvalues)?;
                     Tensor::from_eigen(*eigenvalues, [1.0, 0.0, 0.0].into(), [0.0, 1.0, 0.0].into())
                         .map_err(|e| v.err(format!("{k}.eigenvalues"), e.to_string()))?;
-                    Rule::Circular {
-                        centre: *centre,
-                        k_min: *k_min,
-                        k_max: *k_max,
-                        eigenvalues: *eigenvalues,
-                        region: v.region(&format!("{k}.region"), region)?,
-                    }
+                    Rule::Circular { centre: *centre, k_min: *k_min, k_max: *k_max, eigenvalues: *eigenvalues, region: *region }
                 }
                 TensorRule::Tubes { k_min, k_max, background, count, radius, angle_min, angle_max, seed } => {
                     if k_min > k_max || *k_min < 0 || *k_max >= n[2] as i64 {

@@ -44,8 +44,63 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
 pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
     let raw: SceneFile = toml::from_str(text).map_err(|e| SceneError {
         file: file.to_string(),
-        key: String::new(),
+        key: e.span().map(|s| key_at(text, s.start)).unwrap_or_default(),
         message: e.to_string().trim_end().replace('\n', " "),
     })?;
     raw.validate(file)
+}
+
+/// The dotted key of the TOML line holding byte `at` (`section.key`, or the section alone
+/// for an error in its header), for errors of the parser and of the typed fields.
+fn key_at(text: &str, at: usize) -> String {
+    let at = at.min(text.len());
+    let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let section = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
+        .unwrap_or_default();
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"')).filter(|k| !k.is_empty() && !k.starts_with('['));
+    match (section.is_empty(), key) {
+        (_, None) if line.trim_start().starts_with('[') => line.trim().trim_matches(|c| c == '[' || c == ']').trim().to_string(),
+        (true, Some(k)) => k.to_string(),
+        (false, Some(k)) => format!("{section}.{k}"),
+        (_, None) => section,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A value of the wrong kind is refused with the key it sits under and the spellings
+    /// allowed; the spellings are the ones `FromStr` takes (one for TOML and the CLI).
+    #[test]
+    fn typed_fields_name_their_key_and_the_expected_spellings() {
+        let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/scenes/discontinuous_small.toml")).unwrap();
+        assert!(parse(&base, "s.toml").is_ok());
+        let method = base.lines().find(|l| l.trim_start().starts_with("method")).unwrap();
+        let e = parse(&base.replace(method, "method = \"fast\""), "s.toml").unwrap_err();
+        assert_eq!(e.key, "projection.method", "{e}");
+        assert!(e.message.contains("unknown projection method 'fast'") && e.message.contains("face-edge"), "{e}");
+        let e = parse(&base.replace(method, &format!("{method}\nsolver = \"gmres\"")), "s.toml").unwrap_err();
+        assert_eq!(e.key, "projection.solver", "{e}");
+        assert!(e.message.contains("unknown solver 'gmres'"), "{e}");
+        for m in ["face-edge", "faces-only", "face", "face-literal", "isotropic"] {
+            let s = parse(&base.replace(method, &format!("method = \"{m}\"")), "s.toml").unwrap();
+            assert_eq!(s.method, m.parse().unwrap());
+        }
+    }
+
+    #[test]
+    fn keys_of_lines() {
+        let t = "name = 1\n[grid]\nsize = [1]\n\n[[tensors]]\nkind = \"layer\"\naxis = \"w\"\n";
+        assert_eq!(key_at(t, 2), "name");
+        assert_eq!(key_at(t, t.find("size").unwrap() + 8), "grid.size");
+        assert_eq!(key_at(t, t.find("\"w\"").unwrap()), "tensors.axis");
+        assert_eq!(key_at(t, t.find("[grid]").unwrap() + 1), "grid");
+    }
 }

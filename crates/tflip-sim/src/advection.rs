@@ -27,6 +27,12 @@ pub enum Reading {
     Acceleration,
 }
 
+impl<'de> serde::Deserialize<'de> for Reading {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// The one spelling of a reading, for scene files and the command line: `path`,
 /// `acceleration`.
 impl std::str::FromStr for Reading {
