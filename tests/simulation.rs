@@ -361,3 +361,18 @@ fn published_fields_lie_on_the_floor() {
         assert_eq!(layers, [0, 1, 2, 3], "{name}: anisotropic layers");
     }
 }
+
+/// A solve that cannot converge stops the step with the typed error kept as the source:
+/// `SimError::Projection` → `ProjectionError::Solve` → `SolveError::NoConvergence`.
+#[test]
+fn a_failed_solve_keeps_its_typed_error() {
+    use std::error::Error;
+    let text = scene_text("face-edge", FULL, ANISO).replace("tolerance = 1e-11", "tolerance = 1e-11\nmax_iterations = 1");
+    let mut sim = build(&text);
+    let err = sim.pipeline.step(&mut sim.state).expect_err("one iteration cannot reach 1e-11");
+    let tflip::sim::SimError::Projection { step: 0, source } = &err else { panic!("{err:?}") };
+    let tflip::projection::ProjectionError::Solve(solve) = source else { panic!("{source:?}") };
+    assert!(matches!(solve, tflip::linsolve::SolveError::NoConvergence { iterations: 1, .. }), "{solve:?}");
+    let chain = err.source().and_then(|s| s.source()).expect("the solve error at the end of the chain");
+    assert_eq!(chain.to_string(), solve.to_string());
+}

@@ -79,7 +79,14 @@ impl fmt::Display for ProjectionError {
         }
     }
 }
-impl std::error::Error for ProjectionError {}
+impl std::error::Error for ProjectionError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ProjectionError::Solve(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// A pressure projection: make `vel` (T-)divergence-free on the fluid cells.
 pub trait ProjectionBackend: Send + Sync {

@@ -71,19 +71,33 @@ impl SimState {
 /// Why a step failed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SimError {
-    Projection { step: u64, message: String },
-    NonFinite { step: u64, what: &'static str },
+    /// The projection failed; the typed error (a failed solve, bad settings) is the source.
+    Projection {
+        step: u64,
+        source: tflip_projection::ProjectionError,
+    },
+    NonFinite {
+        step: u64,
+        what: &'static str,
+    },
 }
 
 impl fmt::Display for SimError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            SimError::Projection { step, message } => write!(f, "step {step}: projection failed: {message}"),
+            SimError::Projection { step, source } => write!(f, "step {step}: projection failed: {source}"),
             SimError::NonFinite { step, what } => write!(f, "step {step}: non-finite {what}"),
         }
     }
 }
-impl std::error::Error for SimError {}
+impl std::error::Error for SimError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            SimError::Projection { source, .. } => Some(source),
+            SimError::NonFinite { .. } => None,
+        }
+    }
+}
 
 /// One stage of the step.
 pub trait Stage: Send {

@@ -203,7 +203,7 @@ impl Stage for Project {
         let r = self
             .backend
             .project_from(&s.classes, &s.tensors, &mut s.vel, settings, self.solver.as_ref(), guess)
-            .map_err(|e| SimError::Projection { step: s.step, message: e.to_string() })?;
+            .map_err(|source| SimError::Projection { step: s.step, source })?;
         self.solid_rest.apply(&OpContext::new(&s.classes, &s.tensors), &mut s.vel);
         s.projection = Some(r);
         Ok(())
