@@ -313,14 +313,18 @@ impl RawFile {
         Ok((comps, values))
     }
 
+    /// The `UInt64` header value at byte `i` of the data.
+    fn u64_at(&self, i: usize) -> Result<usize, String> {
+        let d = &self.data;
+        let end = i.checked_add(8).filter(|&e| e <= d.len()).ok_or("the appended data ends inside a header")?;
+        usize::try_from(u64::from_le_bytes(d[i..end].try_into().unwrap())).map_err(|e| e.to_string())
+    }
+
     /// Where the array at `offset` ends in the data, checking that its header and blocks lie
     /// inside it.
     fn extent(&self, offset: usize) -> Result<usize, String> {
         let d = &self.data;
-        let u64_at = |i: usize| -> Result<usize, String> {
-            let end = i.checked_add(8).filter(|&e| e <= d.len()).ok_or("the appended data ends inside a header")?;
-            usize::try_from(u64::from_le_bytes(d[i..end].try_into().unwrap())).map_err(|e| e.to_string())
-        };
+        let u64_at = |i: usize| self.u64_at(i);
         let end = if self.compression == Compression::None {
             (offset + 8).checked_add(u64_at(offset)?)
         } else {
@@ -339,10 +343,7 @@ impl RawFile {
 
     fn bytes_at(&self, offset: usize) -> Result<Vec<u8>, String> {
         let d = &self.data;
-        let u64_at = |i: usize| -> Result<usize, String> {
-            let end = i.checked_add(8).filter(|&e| e <= d.len()).ok_or("the appended data ends inside a header")?;
-            usize::try_from(u64::from_le_bytes(d[i..end].try_into().unwrap())).map_err(|e| e.to_string())
-        };
+        let u64_at = |i: usize| self.u64_at(i);
         let slice = |from: usize, len: usize| -> Result<&[u8], String> {
             from.checked_add(len)
                 .filter(|&e| e <= d.len())
