@@ -214,7 +214,7 @@ fn bad_scene_files_give_the_intended_errors() {
     let good = scene_text("face-edge", FULL, ANISO);
     assert!(scene::parse(&good, "good.toml").is_ok());
     let cases: Vec<(&str, String, &str, &str)> = vec![
-        ("unknown key", good.replace("walls = false", "walls = false\nwall = true"), "", "unknown field `wall`"),
+        ("unknown key", good.replace("walls = false", "walls = false\nwall = true"), "grid.wall", "unknown field `wall`"),
         ("dt ≤ 0", good.replace("dt = 0.01", "dt = -0.01"), "time.dt", "expected a number in [1e-9, 1e1] s, got -0.01"),
         (
             "unknown method",
@@ -245,7 +245,13 @@ fn bad_scene_files_give_the_intended_errors() {
             "effects.eta_otherwise",
             "only the face method",
         ),
-        ("bad tensor region", good.replace("region = \"j<=i\"", "region = \"i<j\""), "tensors[0].region", "unknown region"),
+        // serde buffers a tagged enum, so a bad value inside a rule is reported at its table.
+        (
+            "bad tensor region",
+            good.replace("region = \"j<=i\"", "region = \"i<j\""),
+            "tensors[0]",
+            "unknown variant `i<j`, expected `all` or `j<=i`",
+        ),
         (
             "layer out of range",
             good.replace(
@@ -255,7 +261,7 @@ fn bad_scene_files_give_the_intended_errors() {
             "tensors[0].index",
             "0 ≤ index < 13",
         ),
-        ("unknown tensor kind", good.replace("kind = \"circular\"", "kind = \"spiral\""), "", "unknown variant `spiral`"),
+        ("unknown tensor kind", good.replace("kind = \"circular\"", "kind = \"spiral\""), "tensors[1].kind", "unknown variant `spiral`"),
         (
             "emitter times",
             good.replace(
@@ -266,7 +272,7 @@ fn bad_scene_files_give_the_intended_errors() {
             "start < end",
         ),
         ("no fluid", good.replace("blocks = [{ min = [3, 2, 5], max = [10, 9, 11] }]", "blocks = []"), "fluid.blocks", "no fluid"),
-        ("wrong type", good.replace("dt = 0.01", "dt = \"fast\""), "", "invalid type"),
+        ("wrong type", good.replace("dt = 0.01", "dt = \"fast\""), "time.dt", "invalid type"),
     ];
     for (what, text, key, msg) in cases {
         assert_ne!(text, good, "{what}: the mutation did not apply");

@@ -50,25 +50,31 @@ pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
     raw.validate(file)
 }
 
-/// The dotted key of the TOML line holding byte `at` (`section.key`, or the section alone
-/// for an error in its header), for errors of the parser and of the typed fields.
+/// The dotted key of the TOML line holding byte `at`, for errors of the parser and of the
+/// typed fields: `section.key`, `array[i].key` in the i-th `[[array]]` table (the spelling
+/// of the validation's keys), or the table alone for an error reported at its header.
 fn key_at(text: &str, at: usize) -> String {
     let at = at.min(text.len());
     let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
-    let line = text[line_start..].lines().next().unwrap_or("");
-    let section = text[..line_start]
-        .lines()
-        .rev()
-        .map(str::trim)
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
-        .unwrap_or_default();
-    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"')).filter(|k| !k.is_empty() && !k.starts_with('['));
-    match (section.is_empty(), key) {
-        (_, None) if line.trim_start().starts_with('[') => line.trim().trim_matches(|c| c == '[' || c == ']').trim().to_string(),
-        (true, Some(k)) => k.to_string(),
-        (false, Some(k)) => format!("{section}.{k}"),
-        (_, None) => section,
+    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    // The table the line belongs to: the last header at or before it.
+    let upto = &text[..line_start + line.len().min(text.len() - line_start)];
+    let header = upto.lines().rev().map(str::trim).find(|l| l.starts_with('['));
+    let table = header.map(|h| {
+        let name = h.trim_matches(|c| c == '[' || c == ']').trim();
+        if h.starts_with("[[") {
+            let i = upto.lines().filter(|l| l.trim() == h).count().saturating_sub(1);
+            format!("{name}[{i}]")
+        } else {
+            name.to_string()
+        }
+    });
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"')).filter(|k| !k.is_empty() && !line.starts_with('['));
+    match (table, key) {
+        (Some(t), Some(k)) => format!("{t}.{k}"),
+        (None, Some(k)) => k.to_string(),
+        (Some(t), None) => t,
+        (None, None) => String::new(),
     }
 }
 
@@ -97,10 +103,12 @@ mod tests {
 
     #[test]
     fn keys_of_lines() {
-        let t = "name = 1\n[grid]\nsize = [1]\n\n[[tensors]]\nkind = \"layer\"\naxis = \"w\"\n";
+        let t = "name = 1\n[grid]\nsize = [1]\n\n[[tensors]]\nkind = \"box\"\n[[tensors]]\nkind = \"layer\"\naxis = \"w\"\n";
         assert_eq!(key_at(t, 2), "name");
         assert_eq!(key_at(t, t.find("size").unwrap() + 8), "grid.size");
-        assert_eq!(key_at(t, t.find("\"w\"").unwrap()), "tensors.axis");
+        assert_eq!(key_at(t, t.find("\"w\"").unwrap()), "tensors[1].axis");
+        assert_eq!(key_at(t, t.find("\"box\"").unwrap()), "tensors[0].kind");
         assert_eq!(key_at(t, t.find("[grid]").unwrap() + 1), "grid");
+        assert_eq!(key_at(t, t.rfind("[[tensors]]").unwrap()), "tensors[1]");
     }
 }
