@@ -46,7 +46,7 @@ fn vtk_and_meshio_read_every_encoding_with_the_states_values() {
             let dir = tmp(&format!("{precision:?}{compression:?}{format:?}"));
             let mut w = FrameWriter::new(&dir, OutputOptions { encoding, grid_every: 1 }).unwrap();
             w.write_tensors(st).unwrap();
-            w.write(1, st, sim.scene.method).unwrap();
+            w.write(1, st, sim.scene.projection.method).unwrap();
             let pf = dir.join("particles_00001.vtu");
             let gf = dir.join("grid_00001.vti");
             let raw = std::fs::read(&pf).unwrap().windows(29).any(|w| w == b"<AppendedData encoding=\"raw\">");
@@ -100,7 +100,7 @@ fn grid_cadence_and_indices_list_only_written_files() {
     let mut w = FrameWriter::new(&dir, OutputOptions { encoding: Encoding::default(), grid_every: 2 }).unwrap();
     for frame in 1..=5 {
         sim.pipeline.step(&mut sim.state).unwrap();
-        w.write(frame, &sim.state, sim.scene.method).unwrap();
+        w.write(frame, &sim.state, sim.scene.projection.method).unwrap();
     }
     let mut names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
@@ -141,7 +141,7 @@ fn render_reads_a_runs_folder_as_the_state_holds_it() {
     let enc = Encoding { precision: Precision::F64, ..Encoding::default() };
     let mut w = FrameWriter::new(&dir, OutputOptions { encoding: enc, grid_every: 1 }).unwrap();
     w.write_tensors(st).unwrap();
-    w.write(1, st, sim.scene.method).unwrap();
+    w.write(1, st, sim.scene.projection.method).unwrap();
     let scenery = Scenery::load(&dir).unwrap();
     let d = st.classes.dims;
     assert_eq!((scenery.dims, scenery.h), (d.n(), d.h));

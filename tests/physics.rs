@@ -448,9 +448,9 @@ seed = {seed}
 fn scaled_scenes_scale_their_geometry() {
     let s = scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/parameters_a.toml"))).unwrap();
     let d = s.scaled(2.0);
-    assert_eq!(d.size, s.size.map(|v| 2 * v));
+    assert_eq!(d.grid.size, s.grid.size.map(|v| 2 * v));
     assert_eq!(d.initial_particles(), 8 * s.initial_particles());
-    for (a, b) in s.blocks.iter().zip(&d.blocks) {
+    for (a, b) in s.fluid.blocks.iter().zip(&d.fluid.blocks) {
         assert_eq!(b.min, a.min.map(|v| 2 * v));
         assert_eq!(b.max, a.max.map(|v| 2 * v));
     }
@@ -465,7 +465,7 @@ fn scaled_scenes_scale_their_geometry() {
     let e = c.scaled(0.5);
     assert_eq!(e.emitters[0].rate, c.emitters[0].rate / 8.0);
     let r = scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/projection_planar.toml"))).unwrap();
-    assert_eq!(r.scaled(2.0).radial.unwrap().centre, r.radial.clone().unwrap().centre.map(|v| 2.0 * v));
+    assert_eq!(r.scaled(2.0).effects.radial.unwrap().centre, r.effects.radial.clone().unwrap().centre.map(|v| 2.0 * v));
 }
 
 /// The push acts on the body only: the empty cells above the top surface of the largest

@@ -339,7 +339,7 @@ fn frames_are_written_on_the_output_clock() {
         let s = scene_with(dt);
         for n in 1..=700 {
             let k = s.frame_step(n);
-            let t = |step: u64| step as f64 * s.dt;
+            let t = |step: u64| step as f64 * s.time.dt;
             assert!(t(k) >= n as f64 / 30.0 - 1e-12 && t(k - 1) < n as f64 / 30.0 - 1e-12, "Δt {dt}, frame {n}: step {k} (t = {})", t(k));
         }
     }
@@ -358,10 +358,10 @@ fn published_fields_lie_on_the_floor() {
     {
         let s = scene::load(&std::path::Path::new(dir).join(format!("{name}.toml"))).unwrap();
         let f = scene::build_tensor_field(&s);
-        let layers: Vec<i64> = (0..s.size[2] as i64)
+        let layers: Vec<i64> = (0..s.grid.size[2] as i64)
             .filter(|&k| {
-                (0..s.size[0] as i64)
-                    .any(|i| (0..s.size[1] as i64).any(|j| f.tensors[f.dims.index([i, j, k])] != tflip::grid::Tensor::IDENTITY))
+                (0..s.grid.size[0] as i64)
+                    .any(|i| (0..s.grid.size[1] as i64).any(|j| f.tensors[f.dims.index([i, j, k])] != tflip::grid::Tensor::IDENTITY))
             })
             .collect();
         assert_eq!(layers, [0, 1, 2, 3], "{name}: anisotropic layers");

@@ -58,7 +58,7 @@ const ROUND_OFF_SUM: f64 = 1e-10;
 fn history(scene_file: &str, steps: usize) -> String {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(scene_file);
     let scene = tflip::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let method = scene.method;
+    let method = scene.projection.method;
     let mut sim = tflip::scene::build(scene);
     let mut out = format!("{scene_file}: method {method}\nstep  max|div| before   sum|div| before  max|div| after  sum|div| after  its\n");
     for _ in 0..steps {

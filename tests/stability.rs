@@ -116,7 +116,7 @@ fn run_case(case: &Case, method: &str, surface: bool) -> (f64, f64) {
         {
             let what = format!("{} / {method} / surface {surface}", case.name);
             let sc = scene::parse(&text_with(case, method, surface), &what).unwrap_or_else(|e| panic!("{e}"));
-            let consistent = sc.method.is_consistent();
+            let consistent = sc.projection.method.is_consistent();
             let mut sim = scene::build(sc);
             let m = sim.state.particle_mass;
             let n = sim.state.particles.len();

@@ -85,9 +85,9 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
     println!(
         "# tflip bench-step {}: grid {:?}, {:.0} particles (mean), method {}, {} rayon threads, {} steps after {} warm-up",
         scene.name,
-        scene.size,
+        scene.grid.size,
         n,
-        scene.method,
+        scene.projection.method,
         rayon::current_num_threads(),
         a.steps,
         a.warmup

@@ -69,14 +69,14 @@ pub fn run(a: ExportArgs) -> Result<(), String> {
         pipeline.step(&mut state).map_err(|e| e.to_string())?;
     }
     pipeline.run_until(&mut state, "projection").map_err(|e| e.to_string())?;
-    let method = scene.method;
+    let method = scene.projection.method;
     let ctx = OpContext::new(&state.classes, &state.tensors);
     let mut vel = state.vel.clone();
     neumann_to_solid(method, &ctx, &mut vel);
     let sys = assemble(method, &ctx);
     let b: Vec<f64> = divergence_field(method, &ctx, &vel).iter().map(|v| -v).collect();
     let meta = serde_json::json!({
-        "scene": scene.name, "step": a.step, "method": method.to_string(), "grid": scene.size, "h": scene.h,
+        "scene": scene.name, "step": a.step, "method": method.to_string(), "grid": scene.grid.size, "h": scene.grid.h,
         "unknowns": sys.matrix.nrows, "nnz": sys.matrix.nnz(), "asymmetry": sys.matrix.asymmetry(),
     });
     write_system(&a.out, &sys, &b, &format!("tflip {} step {} method {}", scene.name, a.step, method), meta)?;

@@ -155,7 +155,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     if a.frames == Some(0) {
         return Err("--frames must be at least 1".into());
     }
-    let mut frames = a.frames.unwrap_or(scene.frames);
+    let mut frames = a.frames.unwrap_or(scene.time.frames);
     scene.check_run(frames).map_err(|e| e.to_string())?;
     let scene_hash = checkpoint::fnv1a(&scene_text);
     let spf = scene.steps_per_frame();
@@ -185,7 +185,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
                 cp.display()
             ));
         }
-        let st = checkpoint::restore(&cp, &mut state, scene.method)?;
+        let st = checkpoint::restore(&cp, &mut state, scene.projection.method)?;
         if st.scene_hash != scene_hash {
             return Err(format!(
                 "{}: the checkpoint is of another scene file than {} (its text changed?)",
@@ -254,11 +254,11 @@ pub fn run(a: RunArgs) -> Result<(), String> {
     eprintln!(
         "tflip run: {} — grid {:?}, {} particles, method {}, dt {} s, frames every 1/{} s (up to {} steps), frames {}..={} → {}",
         scene.name,
-        scene.size,
+        scene.grid.size,
         state.particles.len(),
-        scene.method,
-        scene.dt,
-        scene.fps,
+        scene.projection.method,
+        scene.time.dt,
+        scene.time.fps,
         spf,
         start + 1,
         frames,
@@ -298,7 +298,7 @@ pub fn run(a: RunArgs) -> Result<(), String> {
         }
         if let Some(w) = writer.as_mut() {
             if frame % opts.every == 0 {
-                w.write(frame, &state, scene.method)?;
+                w.write(frame, &state, scene.projection.method)?;
                 frames_written += 1;
             }
         }

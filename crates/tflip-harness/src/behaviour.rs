@@ -148,8 +148,8 @@ pub struct Settings {
 fn load(scenes: &Path, file: &str, settings: Settings) -> Result<tflip_scene::Scene, String> {
     let mut scene = tflip_scene::load(&scenes.join(file)).map_err(|e| e.to_string())?;
     if let Some(r) = settings.reading {
-        if scene.tensor_advection {
-            scene.tensor_advection_reading = r;
+        if scene.effects.tensor_advection {
+            scene.effects.tensor_advection_reading = r;
         }
     }
     Ok(scene)
@@ -479,8 +479,8 @@ fn comparison_run(
     progress: &mut dyn FnMut(&str, usize, usize),
 ) -> Result<ComparisonRun, String> {
     let scene = load(scenes, file, settings)?;
-    let g = scene.gravity.map_or(0.0, |g| (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt());
-    let ppc = scene.particles_per_cell;
+    let g = scene.effects.gravity.map_or(0.0, |g| (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt());
+    let ppc = scene.fluid.particles_per_cell;
     let mut r = ComparisonRun::default();
     let mut energy = vec![];
     let mut ke = vec![];
@@ -689,7 +689,7 @@ pub const FLATTENING_LAMBDA3: [f64; 4] = [0.1, 0.3, 0.6, 1.0];
 /// The planar scene's rule with another λ3: λ = (1, 1, λ3), e3 = z, in every cell.
 fn planar_everywhere(scene: &tflip_scene::Scene, l3: f64) -> Result<tflip_scene::Rule, String> {
     let t = tflip_grid::Tensor::from_eigen([1.0, 1.0, l3], nalgebra::Vector3::x(), nalgebra::Vector3::y()).map_err(|e| e.to_string())?;
-    Ok(tflip_scene::Rule::Box { min: [0; 3], max: scene.size.map(|v| v as i64), tensor: t, region: tflip_scene::Region::All })
+    Ok(tflip_scene::Rule::Box { min: [0; 3], max: scene.grid.size.map(|v| v as i64), tensor: t, region: tflip_scene::Region::All })
 }
 
 /// 5.2.1, the radial force in an isotropic and a planar field (Figure 17): the isotropic

@@ -56,12 +56,12 @@ pub fn sweep(scene: &Scene, spec: &SweepSpec, mut progress: impl FnMut(usize, us
                         continue;
                     }
                     let mut s = scene.scaled(scale);
-                    s.method = method;
+                    s.projection.method = method;
                     let checked = Arc::new(ReferenceChecked::new(solver.build(SolverParams { rel_tol: tolerance, max_iters: 5000 })));
                     let mut sim = tflip_scene::build_with_solver(s, Box::new(checked.clone()));
                     let cells = sim.state.classes.dims.num_cells();
                     let fluid0 = sim.state.fluid_cells() as f64;
-                    let ppc = sim.scene.particles_per_cell;
+                    let ppc = sim.scene.fluid.particles_per_cell;
                     let dims = sim.state.classes.dims;
                     let volume0 = tflip_sim::particles::liquid_volume(&dims, &sim.state.particles, ppc);
                     let (mut max_div, mut its, mut err) = (0.0f64, 0.0, None);

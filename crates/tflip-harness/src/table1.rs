@@ -79,7 +79,7 @@ pub fn run_table(
     let selected = TABLE1.iter().filter(|e| only.is_none_or(|o| e.name.contains(o) || e.scene.contains(o)));
     for (_, exp) in selected.enumerate().filter(|(k, _)| shard.is_none_or(|s| s.keeps(*k))) {
         let scene = tflip_scene::load(&scenes.join(exp.scene)).map_err(|e| e.to_string())?;
-        let n = frames.unwrap_or(scene.frames);
+        let n = frames.unwrap_or(scene.time.frames);
         let r = run(scene, n, |f| progress(exp.name, f, n)).map_err(|e| format!("{}: {e}", exp.name))?;
         rows.push(Row {
             exp: *exp,

@@ -22,8 +22,9 @@ fn inside(b: &CellBox, c: Cell) -> bool {
 
 /// Static solids: walls (if enabled) and the `solids` boxes.
 pub fn solid_cells(scene: &Scene) -> CellClasses {
-    let dims = GridDims::new(scene.size, scene.h);
-    let mut c = if scene.walls { CellClasses::closed_box(dims, CellClass::Empty) } else { CellClasses::filled(dims, CellClass::Empty) };
+    let dims = GridDims::new(scene.grid.size, scene.grid.h);
+    let mut c =
+        if scene.grid.walls { CellClasses::closed_box(dims, CellClass::Empty) } else { CellClasses::filled(dims, CellClass::Empty) };
     for cell in dims.cells().collect::<Vec<_>>() {
         if scene.solids.iter().any(|b| inside(b, cell)) {
             c.set(cell, CellClass::Solid);
@@ -36,12 +37,12 @@ pub fn solid_cells(scene: &Scene) -> CellClasses {
 pub fn initial_fluid_cells(scene: &Scene) -> Vec<Cell> {
     let solids = solid_cells(scene);
     let dims = solids.dims;
-    dims.cells().filter(|c| !solids.is_solid(*c) && scene.blocks.iter().any(|b| inside(b, *c))).collect()
+    dims.cells().filter(|c| !solids.is_solid(*c) && scene.fluid.blocks.iter().any(|b| inside(b, *c))).collect()
 }
 
 /// Build the state and the stage list. Only enabled effects become stages.
 pub fn build(scene: Scene) -> Simulation {
-    let solver = scene.solver.build(scene.solver_params);
+    let solver = scene.projection.solver.build(scene.projection.solver_params);
     build_with_solver(scene, solver)
 }
 
@@ -51,22 +52,23 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     let dims = solids.dims;
     let tensors = build_tensor_field(&scene);
     let mut particles = Particles::default();
-    particles.seed_cells(&dims, &initial_fluid_cells(&scene), scene.particles_per_cell, scene.seed, [0.0; 3]);
-    let method = scene.method;
-    let state = SimState::new(solids, tensors, particles, scene.dt, scene.density, scene.particles_per_cell, method.uses_edges());
+    particles.seed_cells(&dims, &initial_fluid_cells(&scene), scene.fluid.particles_per_cell, scene.fluid.seed, [0.0; 3]);
+    let method = scene.projection.method;
+    let state =
+        SimState::new(solids, tensors, particles, scene.time.dt, scene.fluid.density, scene.fluid.particles_per_cell, method.uses_edges());
     let emitters: Vec<Emitter> = scene
         .emitters
         .iter()
         .enumerate()
         .map(|(i, e)| Emitter {
-            min: e.region.min.map(|v| v as f64 * scene.h),
-            max: e.region.max.map(|v| v as f64 * scene.h),
+            min: e.region.min.map(|v| v as f64 * scene.grid.h),
+            max: e.region.max.map(|v| v as f64 * scene.grid.h),
             rate: e.rate,
             start: e.start,
             end: e.end,
             velocity: e.velocity,
-            acceleration: e.force.map(|f| f / (scene.density * scene.h.powi(3))),
-            seed: scene.seed.wrapping_add(1000 + i as u64),
+            acceleration: e.force.map(|f| f / (scene.fluid.density * scene.grid.h.powi(3))),
+            seed: scene.fluid.seed.wrapping_add(1000 + i as u64),
         })
         .collect();
     let mut stages: Vec<Box<dyn Stage>> = Vec::new();
@@ -78,36 +80,36 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     stages.push(Box::new(Classify));
     let solid_rest = || tflip_projection::SolidRest::new(method, &state.solids, method.uses_edges());
     stages.push(Box::new(SaveGrid(solid_rest())));
-    if let Some(g) = scene.gravity {
+    if let Some(g) = scene.effects.gravity {
         stages.push(Box::new(Gravity(g)));
     }
-    if let Some(r) = &scene.radial {
-        let field = tflip_sim::forces::radial_field(r.centre.map(|v| v * scene.h), r.strength);
+    if let Some(r) = &scene.effects.radial {
+        let field = tflip_sim::forces::radial_field(r.centre.map(|v| v * scene.grid.h), r.strength);
         stages.push(Box::new(Radial(tflip_sim::forces::SampledAcceleration::new(&state.solids.dims, state.with_edges, field))));
     }
     if emitters.iter().any(|e| e.acceleration != [0.0; 3]) {
         stages.push(Box::new(EmitterPush::new(emitters, &state.solids.dims, state.with_edges)));
     }
-    if scene.surface_condition {
+    if scene.effects.surface_condition {
         match method {
-            Method::Face(_) => stages.push(Box::new(FaceSurface(scene.eta_otherwise))),
+            Method::Face(_) => stages.push(Box::new(FaceSurface(scene.effects.eta_otherwise))),
             // Eq. 4.14, the chapter-4 rule, for every chapter-4 style method.
             _ => stages.push(Box::new(TensorSurface)),
         }
     }
-    if let Some(force) = scene.top_push {
+    if let Some(force) = scene.effects.top_push {
         stages.push(Box::new(TopPush { force, projection: tflip_projection::StencilProjection { method } }));
     }
     stages.push(Box::new(Project {
         backend: tflip_projection::backend(method),
         solid_rest: solid_rest(),
         solver,
-        warm_start: scene.warm_start,
+        warm_start: scene.projection.warm_start,
     }));
-    stages.push(Box::new(GridToParticles { alpha: scene.alpha }));
-    let deflection = scene.tensor_advection.then(|| {
+    stages.push(Box::new(GridToParticles { alpha: scene.fluid.alpha }));
+    let deflection = scene.effects.tensor_advection.then(|| {
         let mut d = Deflection::new(&state.tensors, &state.solids);
-        d.reading = scene.tensor_advection_reading;
+        d.reading = scene.effects.tensor_advection_reading;
         d
     });
     stages.push(Box::new(Advect { deflection, general: false }));

@@ -256,32 +256,67 @@ pub struct Scene {
     pub file: String,
     pub name: String,
     pub description: String,
+    pub grid: GridConfig,
+    pub time: TimeConfig,
+    pub fluid: FluidConfig,
+    pub solids: Vec<CellBox>,
+    pub projection: ProjectionConfig,
+    pub effects: EffectsConfig,
+    pub emitters: Vec<EmitterSection>,
+    pub rules: Vec<Rule>,
+}
+
+/// `[grid]`, validated.
+#[derive(Clone, Debug)]
+pub struct GridConfig {
     pub size: [usize; 3],
+    /// Cell size, m.
     pub h: f64,
     pub walls: bool,
+}
+
+/// `[time]`, validated.
+#[derive(Clone, Debug)]
+pub struct TimeConfig {
+    /// Step, s.
     pub dt: f64,
+    /// Frames per second of the output clock.
     pub fps: f64,
     pub frames: usize,
+}
+
+/// `[fluid]`, validated.
+#[derive(Clone, Debug)]
+pub struct FluidConfig {
     pub particles_per_cell: usize,
     pub seed: u64,
+    /// kg/m³.
     pub density: f64,
+    /// PIC fraction of the FLIP/PIC blend.
     pub alpha: f64,
     pub blocks: Vec<CellBox>,
-    pub solids: Vec<CellBox>,
+}
+
+/// `[projection]`, validated.
+#[derive(Clone, Debug)]
+pub struct ProjectionConfig {
     pub method: Method,
     pub solver: SolverKind,
     pub solver_params: SolverParams,
-    /// `projection.warm_start`: solves start from the previous step's pressure.
+    /// Solves start from the previous step's pressure.
     pub warm_start: bool,
+}
+
+/// `[effects]`, validated: what the step runs besides the projection.
+#[derive(Clone, Debug)]
+pub struct EffectsConfig {
     pub gravity: Option<[f64; 3]>,
     pub surface_condition: bool,
     pub eta_otherwise: EtaOtherwise,
     pub tensor_advection: bool,
-    pub tensor_advection_reading: tflip_sim::advection::Reading,
+    pub tensor_advection_reading: Reading,
     pub radial: Option<RadialSection>,
     pub top_push: Option<f64>,
-    pub emitters: Vec<EmitterSection>,
-    pub rules: Vec<Rule>,
 }
 
 impl Scene {
@@ -289,21 +324,22 @@ impl Scene {
     /// first step whose end time reaches `n / fps`, i.e. after step `⌈n / (fps Δt)⌉` (at
     /// least `n`, so every frame has a step when Δt exceeds the frame interval).
     pub fn frame_step(&self, n: usize) -> u64 {
-        let exact = n as f64 / (self.fps * self.dt);
+        let exact = n as f64 / (self.time.fps * self.time.dt);
         // A relative slack of 1e-9 absorbs the rounding of n / (fps Δt) (3 / 0.3 = 10.000…02).
         ((exact * (1.0 - 1e-9)).ceil() as u64).max(n as u64)
     }
     /// The most steps any frame takes: `⌈1 / (fps Δt)⌉`, at least 1.
     pub fn steps_per_frame(&self) -> usize {
-        ((1.0 / (self.fps * self.dt) * (1.0 - 1e-9)).ceil() as usize).max(1)
+        ((1.0 / (self.time.fps * self.time.dt) * (1.0 - 1e-9)).ceil() as usize).max(1)
     }
     /// What a run of `frames` frames needs (overflow-safe; nothing is allocated).
     pub fn resources(&self, frames: usize) -> Resources {
-        let cells = self.size.iter().map(|&v| v as u128).product::<u128>();
-        let ppc = self.particles_per_cell as u128;
-        let blocks: u128 = self.blocks.iter().map(|b| (0..3).map(|d| (b.max[d] - b.min[d]).max(0) as u128).product::<u128>() * ppc).sum();
+        let cells = self.grid.size.iter().map(|&v| v as u128).product::<u128>();
+        let ppc = self.fluid.particles_per_cell as u128;
+        let blocks: u128 =
+            self.fluid.blocks.iter().map(|b| (0..3).map(|d| (b.max[d] - b.min[d]).max(0) as u128).product::<u128>() * ppc).sum();
         let steps = self.frame_step(frames) as u128;
-        let t_run = steps as f64 * self.dt;
+        let t_run = steps as f64 * self.time.dt;
         let emitted: f64 = self.emitters.iter().map(|e| ((e.end.min(t_run) - e.start).max(0.0) * e.rate).ceil() + 1.0).sum();
         let emitted = if emitted.is_finite() && emitted < 1e30 { emitted as u128 } else { u128::MAX / 4 };
         let particles = blocks.saturating_add(emitted);
@@ -361,7 +397,7 @@ impl Scene {
 
     /// Cells in the initial fluid blocks (without solids), times particles per cell.
     pub fn initial_particles(&self) -> usize {
-        crate::build::initial_fluid_cells(self).len() * self.particles_per_cell
+        crate::build::initial_fluid_cells(self).len() * self.fluid.particles_per_cell
     }
 }
 
@@ -665,33 +701,35 @@ impl SceneFile {
             file: file.to_string(),
             name: self.name,
             description: self.description,
-            size: n,
-            h,
-            walls: self.grid.walls,
-            dt,
-            fps,
-            frames: self.time.frames,
-            particles_per_cell: self.fluid.particles_per_cell,
-            seed: self.fluid.seed,
-            density,
-            alpha: self.fluid.alpha,
-            blocks: self.fluid.blocks,
+            grid: GridConfig { size: n, h, walls: self.grid.walls },
+            time: TimeConfig { dt, fps, frames: self.time.frames },
+            fluid: FluidConfig {
+                particles_per_cell: self.fluid.particles_per_cell,
+                seed: self.fluid.seed,
+                density,
+                alpha: self.fluid.alpha,
+                blocks: self.fluid.blocks,
+            },
             solids: self.solids,
-            method,
-            solver,
-            solver_params: SolverParams { rel_tol: tolerance, max_iters: self.projection.max_iterations },
-            warm_start: self.projection.warm_start,
-            gravity,
-            surface_condition: fx.surface_condition,
-            eta_otherwise,
-            tensor_advection: fx.tensor_advection,
-            tensor_advection_reading,
-            radial: fx.radial.clone(),
-            top_push: fx.top_push,
+            projection: ProjectionConfig {
+                method,
+                solver,
+                solver_params: SolverParams { rel_tol: tolerance, max_iters: self.projection.max_iterations },
+                warm_start: self.projection.warm_start,
+            },
+            effects: EffectsConfig {
+                gravity,
+                surface_condition: fx.surface_condition,
+                eta_otherwise,
+                tensor_advection: fx.tensor_advection,
+                tensor_advection_reading,
+                radial: fx.radial.clone(),
+                top_push: fx.top_push,
+            },
             emitters: self.emitters,
             rules,
         };
-        scene.check_run(scene.frames)?;
+        scene.check_run(scene.time.frames)?;
         Ok(scene)
     }
 }
@@ -715,14 +753,14 @@ impl Scene {
             n
         };
         let mut s = self.clone();
-        s.size = self.size.map(|v| ((v as f64 * factor).round() as usize).max(3));
-        s.blocks = self.blocks.iter().map(sbox).collect();
+        s.grid.size = self.grid.size.map(|v| ((v as f64 * factor).round() as usize).max(3));
+        s.fluid.blocks = self.fluid.blocks.iter().map(sbox).collect();
         s.solids = self.solids.iter().map(sbox).collect();
         for e in s.emitters.iter_mut() {
             e.region = sbox(&e.region);
             e.rate *= factor.powi(3);
         }
-        if let Some(r) = s.radial.as_mut() {
+        if let Some(r) = s.effects.radial.as_mut() {
             r.centre = r.centre.map(|v| v * factor);
         }
         s.rules = self

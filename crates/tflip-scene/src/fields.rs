@@ -13,7 +13,7 @@ fn in_region(r: Region, c: Cell) -> bool {
 
 /// Apply the scene's rules in order over an identity field.
 pub fn build_tensor_field(scene: &Scene) -> TensorField {
-    let dims = GridDims::new(scene.size, scene.h);
+    let dims = GridDims::new(scene.grid.size, scene.grid.h);
     let mut f = TensorField::identity(dims);
     for rule in &scene.rules {
         match rule {

@@ -97,7 +97,7 @@ mod tests {
         assert!(e.message.contains("unknown solver 'gmres'"), "{e}");
         for m in ["face-edge", "faces-only", "face", "face-literal", "isotropic"] {
             let s = parse(&base.replace(method, &format!("method = \"{m}\"")), "s.toml").unwrap();
-            assert_eq!(s.method, m.parse().unwrap());
+            assert_eq!(s.projection.method, m.parse().unwrap());
         }
     }
 
