@@ -2,6 +2,7 @@
 use crate::experiments::TABLE1;
 use crate::history::History;
 use crate::study::observed_order;
+use crate::HarnessError;
 use nalgebra::Vector3;
 use std::fmt::Write;
 use std::path::Path;
@@ -98,7 +99,7 @@ pub mod rules {
 }
 
 /// Check every claim. `history` is the 5.3 comparison run (see [`crate::history`]).
-pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String> {
+pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, HarnessError> {
     let mut out = Vec::new();
     let id = Tensor::IDENTITY;
     // 1. T = I gives the classical projection.
@@ -174,7 +175,7 @@ pub fn audit(history: &History, scenes_dir: &Path) -> Result<Vec<Claim>, String>
     let mut rows = String::new();
     let mut all = true;
     for e in TABLE1 {
-        let s = tflip_scene::load(&scenes_dir.join(e.scene)).map_err(|e| e.to_string())?;
+        let s = tflip_scene::load(&scenes_dir.join(e.scene))?;
         let emitted: f64 = s.emitters.iter().map(|em| em.rate * (em.end - em.start)).sum();
         let n = s.initial_particles() + emitted.round() as usize;
         if n != e.particles {

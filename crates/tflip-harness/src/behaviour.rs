@@ -7,6 +7,7 @@
 //! a row's frame is the frame `tflip render` draws for it.
 use crate::audit::Verdict;
 use crate::runner;
+use crate::HarnessError;
 use std::path::Path;
 pub use tflip_sim::advection::Reading;
 use tflip_sim::particles::{cell_of, Particles};
@@ -145,8 +146,8 @@ pub struct Settings {
 }
 
 /// The scene file with the report's settings applied.
-fn load(scenes: &Path, file: &str, settings: Settings) -> Result<tflip_scene::Scene, String> {
-    let mut scene = tflip_scene::load(&scenes.join(file)).map_err(|e| e.to_string())?;
+fn load(scenes: &Path, file: &str, settings: Settings) -> Result<tflip_scene::Scene, HarnessError> {
+    let mut scene = tflip_scene::load(&scenes.join(file))?;
     if let Some(r) = settings.reading {
         if scene.effects.tensor_advection {
             scene.effects.tensor_advection_reading = r;
@@ -163,12 +164,13 @@ fn observe_scene(
     frames: usize,
     progress: &mut dyn FnMut(&str, usize, usize),
     mut observe: impl FnMut(usize, &SimState),
-) -> Result<runner::RunSummary, String> {
+) -> Result<runner::RunSummary, HarnessError> {
     runner::run_observed(scene, frames, |f, s| {
         observe(f, s);
         progress(label, f, frames);
     })
     .map_err(|e| format!("{label}: {e}"))
+    .map_err(Into::into)
 }
 
 /// [`observe_scene`] on `scenes/<file>` with the report's settings.
@@ -179,7 +181,7 @@ fn observe_run(
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
     observe: impl FnMut(usize, &SimState),
-) -> Result<(), String> {
+) -> Result<(), HarnessError> {
     observe_scene(load(scenes, file, settings)?, file, frames, progress, observe).map(|_| ())
 }
 
@@ -190,7 +192,7 @@ pub fn cube(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let mut low = vec![];
     observe_run(scenes, "cube.toml", frames, settings, progress, |f, s| low.push((f, lowest(&s.particles, s.classes.dims.h))))?;
     Ok(cube_rows(&low, frames))
@@ -249,7 +251,7 @@ pub fn pool(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let mut low = vec![];
     let mut blocks_84 = None;
     let mut below_84 = 0;
@@ -328,7 +330,7 @@ pub fn dam(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let container = |c: usize| CellBox {
         min: [DAM_CONTAINERS[c].1[0], DAM_CONTAINER_Y[0], 0.0],
         max: [DAM_CONTAINERS[c].1[1], DAM_CONTAINER_Y[1], DAM_CONTAINER_HEIGHT],
@@ -477,7 +479,7 @@ fn comparison_run(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<ComparisonRun, String> {
+) -> Result<ComparisonRun, HarnessError> {
     let scene = load(scenes, file, settings)?;
     let g = scene.effects.gravity.map_or(0.0, |g| (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt());
     let ppc = scene.fluid.particles_per_cell;
@@ -527,7 +529,7 @@ pub fn comparison(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let face = comparison_run(scenes, "comparison_face.toml", frames, settings, progress)?;
     let edge = comparison_run(scenes, "comparison_face_edge.toml", frames, settings, progress)?;
     Ok(comparison_rows(&face, &edge, frames))
@@ -606,7 +608,7 @@ pub fn tubes(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let mut low = vec![];
     let mut density_20 = None;
     observe_run(scenes, "isotropic.toml", frames, settings, progress, |f, s| {
@@ -687,7 +689,7 @@ pub fn spreads(p: &Particles, h: f64) -> [f64; 3] {
 pub const FLATTENING_LAMBDA3: [f64; 4] = [0.1, 0.3, 0.6, 1.0];
 
 /// The planar scene's rule with another λ3: λ = (1, 1, λ3), e3 = z, in every cell.
-fn planar_everywhere(scene: &tflip_scene::Scene, l3: f64) -> Result<tflip_scene::Rule, String> {
+fn planar_everywhere(scene: &tflip_scene::Scene, l3: f64) -> Result<tflip_scene::Rule, HarnessError> {
     let t = tflip_grid::Tensor::from_eigen([1.0, 1.0, l3], nalgebra::Vector3::x(), nalgebra::Vector3::y()).map_err(|e| e.to_string())?;
     Ok(tflip_scene::Rule::Box { min: [0; 3], max: scene.grid.size.map(|v| v as i64), tensor: t, region: tflip_scene::Region::All })
 }
@@ -699,7 +701,7 @@ pub fn flattening(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let mut ratio = [f64::NAN; 4];
     for (n, &l3) in FLATTENING_LAMBDA3.iter().enumerate() {
         let file = if l3 == 1.0 { "projection_isotropic.toml" } else { "projection_planar.toml" };
@@ -799,7 +801,7 @@ pub fn switches(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let mut runs = [SwitchRun::default(); 4];
     for (n, file) in ["parameters_a.toml", "parameters_b.toml", "parameters_c.toml", "parameters_d.toml"].iter().enumerate() {
         let r = &mut runs[n];
@@ -865,7 +867,7 @@ pub fn discontinuous(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let (mut touch, mut floor) = (None, None);
     observe_run(scenes, "discontinuous.toml", frames, settings, progress, |f, s| {
         let h = s.classes.dims.h;
@@ -931,7 +933,7 @@ pub fn cloth(
     frames: usize,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let mut retained = [(0usize, 0usize); 4];
     for (n, file) in ["cloth_l3_02.toml", "cloth_l3_04.toml", "cloth_l3_06.toml", "cloth_l3_08.toml"].iter().enumerate() {
         observe_scene(load(scenes, file, settings)?.scaled(CLOTH_SCALE), file, frames, progress, |f, s| {
@@ -965,7 +967,8 @@ pub fn cloth_rows(retained: [(usize, usize); 4], frames: usize) -> Vec<Behaviour
 }
 
 /// The experiments of the report, by name: (name, default frames, run).
-type Experiment = (&'static str, usize, fn(&Path, usize, Settings, &mut dyn FnMut(&str, usize, usize)) -> Result<Vec<Behaviour>, String>);
+type Experiment =
+    (&'static str, usize, fn(&Path, usize, Settings, &mut dyn FnMut(&str, usize, usize)) -> Result<Vec<Behaviour>, HarnessError>);
 pub const EXPERIMENTS: [Experiment; 9] = [
     ("cube", 130, cube),
     ("pool", 100, pool),
@@ -986,11 +989,11 @@ pub fn report(
     frames: Option<usize>,
     settings: Settings,
     progress: &mut dyn FnMut(&str, usize, usize),
-) -> Result<Vec<Behaviour>, String> {
+) -> Result<Vec<Behaviour>, HarnessError> {
     let chosen: Vec<&Experiment> = EXPERIMENTS.iter().filter(|e| only.is_none_or(|o| e.0.contains(o))).collect();
     if chosen.is_empty() {
         let names: Vec<&str> = EXPERIMENTS.iter().map(|e| e.0).collect();
-        return Err(format!("no experiment matches '{}' (have {})", only.unwrap_or(""), names.join(", ")));
+        return Err(format!("no experiment matches '{}' (have {})", only.unwrap_or(""), names.join(", ")).into());
     }
     let mut rows = vec![];
     for (_, default, run) in chosen {

@@ -1,6 +1,7 @@
 //! Figures 26–27: per-frame maximum and sum of |∇·u| of the 5.3 comparison, both methods.
 use crate::plot::{log_lines, Series};
 use crate::runner::{run, RunSummary};
+use crate::HarnessError;
 use std::fmt::Write;
 use std::path::Path;
 
@@ -11,10 +12,10 @@ pub struct History {
 }
 
 /// Run `scenes/comparison_face.toml` and `scenes/comparison_face_edge.toml` for `frames`.
-pub fn run_comparison(scenes_dir: &Path, frames: usize, mut progress: impl FnMut(&str, usize)) -> Result<History, String> {
-    let load = |f: &str| tflip_scene::load(&scenes_dir.join(f)).map_err(|e| e.to_string());
-    let face = run(load("comparison_face.toml")?, frames, |f| progress("face", f)).map_err(|e| e.to_string())?;
-    let face_edge = run(load("comparison_face_edge.toml")?, frames, |f| progress("face-edge", f)).map_err(|e| e.to_string())?;
+pub fn run_comparison(scenes_dir: &Path, frames: usize, mut progress: impl FnMut(&str, usize)) -> Result<History, HarnessError> {
+    let load = |f: &str| tflip_scene::load(&scenes_dir.join(f));
+    let face = run(load("comparison_face.toml")?, frames, |f| progress("face", f))?;
+    let face_edge = run(load("comparison_face_edge.toml")?, frames, |f| progress("face-edge", f))?;
     Ok(History { face, face_edge })
 }
 
@@ -28,7 +29,7 @@ impl History {
         s
     }
     /// Write `divergence_history.csv`, `divergence_max.png` and `divergence_sum.png` into `dir`.
-    pub fn write(&self, dir: &Path) -> Result<(), String> {
+    pub fn write(&self, dir: &Path) -> Result<(), HarnessError> {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         tflip_io::atomic::write_atomic(&dir.join("divergence_history.csv"), self.csv())?;
         let series = |r: &RunSummary, name: &str, pick: fn(&tflip_sim::StepMetrics) -> f64| Series {

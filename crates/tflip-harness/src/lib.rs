@@ -11,6 +11,8 @@
 //! * [`render`]: PNG pictures of a run's frames, coloured by speed on the thesis's scale.
 //! * [`shard`]: `--shard I/N` for spreading rows or configurations over machines.
 pub mod audit;
+mod error;
+pub use error::HarnessError;
 pub mod behaviour;
 pub mod experiments;
 pub mod history;

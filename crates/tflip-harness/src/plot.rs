@@ -1,5 +1,6 @@
 //! Line plots as PNG (plotters): log-scale y for divergence histories, log-log scatter for
 //! the accuracy-versus-time front.
+use crate::HarnessError;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -8,13 +9,13 @@ use std::sync::Once;
 /// that plots need no system font library.
 const FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
 
-pub(crate) fn register_font() -> Result<(), String> {
+pub(crate) fn register_font() -> Result<(), HarnessError> {
     static ONCE: Once = Once::new();
     let mut res = Ok(());
     ONCE.call_once(|| {
         res = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).map_err(|_| "the bundled font is invalid".to_string());
     });
-    res
+    res.map_err(Into::into)
 }
 
 /// One named series of (x, y) points.
@@ -24,14 +25,14 @@ pub struct Series {
 }
 
 /// Lines with a logarithmic y axis. Non-positive y values are clamped to `floor`.
-pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series], floor: f64) -> Result<(), String> {
+pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series], floor: f64) -> Result<(), HarnessError> {
     let err = |e: &dyn std::fmt::Display| e.to_string(); // produce_atomic names the path
     let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let ys: Vec<f64> = series.iter().flat_map(|s| s.points.iter().map(|p| p.1.max(floor))).collect();
     let (y0, y1) = ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| (a.min(y), b.max(y)));
     if !x0.is_finite() || !y0.is_finite() {
-        return Err(format!("{}: nothing to plot", path.display()));
+        return Err(format!("{}: nothing to plot", path.display()).into());
     }
     register_font()?;
     let draw = |target: &Path| -> Result<(), String> {
@@ -57,15 +58,15 @@ pub fn log_lines(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &
         root.present().map_err(|e| err(&e))
     };
     // Drawn to a temporary name and renamed: a plot is complete or absent.
-    tflip_io::atomic::produce_atomic(path, draw)
+    tflip_io::atomic::produce_atomic(path, draw).map_err(Into::into)
 }
 
 /// Points with logarithmic x and y axes (time against error).
-pub fn log_scatter(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> Result<(), String> {
+pub fn log_scatter(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> Result<(), HarnessError> {
     let err = |e: &dyn std::fmt::Display| e.to_string(); // produce_atomic names the path
     let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
     if all.is_empty() {
-        return Err(format!("{}: nothing to plot", path.display()));
+        return Err(format!("{}: nothing to plot", path.display()).into());
     }
     let (x0, x1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let (y0, y1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
@@ -100,5 +101,5 @@ pub fn log_scatter(path: &Path, title: &str, xlabel: &str, ylabel: &str, series:
         root.present().map_err(|e| err(&e))
     };
     // Drawn to a temporary name and renamed: a plot is complete or absent.
-    tflip_io::atomic::produce_atomic(path, draw)
+    tflip_io::atomic::produce_atomic(path, draw).map_err(Into::into)
 }

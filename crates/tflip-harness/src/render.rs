@@ -5,6 +5,7 @@
 //! from the run's folder (`particles_NNNNN.vtu`, `particles.pvd`, `tensor.vti`, a
 //! `grid_NNNNN.vti` for the solids), so no scene file or ParaView is needed.
 use crate::plot::register_font;
+use crate::HarnessError;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use tflip_grid::Tensor;
@@ -136,10 +137,10 @@ pub struct Scenery {
 impl Scenery {
     /// Regions from the run's `tensor.vti` and, when the run wrote one, the solids of its
     /// first `grid_NNNNN.vti` (solids do not move).
-    pub fn load(dir: &Path) -> Result<Scenery, String> {
+    pub fn load(dir: &Path) -> Result<Scenery, HarnessError> {
         let t = read_cell_array(&dir.join("tensor.vti"), "tensor")?;
         if t.components != 9 {
-            return Err(format!("{}: 'tensor' has {} components, not 9", dir.join("tensor.vti").display(), t.components));
+            return Err(format!("{}: 'tensor' has {} components, not 9", dir.join("tensor.vti").display(), t.components).into());
         }
         let mut regions = Vec::with_capacity(t.data.len() / 9);
         for (c, r) in t.data.chunks_exact(9).enumerate() {
@@ -154,7 +155,7 @@ impl Scenery {
         if let Some(g) = grid {
             let class = read_cell_array(&g, "cell_class")?;
             if class.dims != t.dims {
-                return Err(format!("{}: grid {:?} differs from the tensor field's {:?}", g.display(), class.dims, t.dims));
+                return Err(format!("{}: grid {:?} differs from the tensor field's {:?}", g.display(), class.dims, t.dims).into());
             }
             for (r, c) in regions.iter_mut().zip(&class.data) {
                 if *c == 2.0 && *r == Region::Plain {
@@ -223,7 +224,7 @@ fn scale(scenery: &Scenery, opts: &RenderOptions) -> usize {
 /// The picture area of one frame: regions as tinted backgrounds, particles (nearest drawn
 /// last) as squares coloured by speed, region outlines on top. Particles outside the grid
 /// or the slice are not drawn.
-pub fn rasterize(scenery: &Scenery, particles: &ParticleFrame, opts: &RenderOptions) -> Result<Image, String> {
+pub fn rasterize(scenery: &Scenery, particles: &ParticleFrame, opts: &RenderOptions) -> Result<Image, HarnessError> {
     let (r, u, d) = opts.view.axes();
     let dims = scenery.dims;
     if let Some(s) = opts.slice {
@@ -232,14 +233,15 @@ pub fn rasterize(scenery: &Scenery, particles: &ParticleFrame, opts: &RenderOpti
                 "slice {s} is not a layer across the view along {}: use --view {}",
                 opts.view.name(),
                 ['x', 'y', 'z'][s.axis]
-            ));
+            )
+            .into());
         }
         if s.index >= dims[s.axis] {
-            return Err(format!("slice {s} is outside the grid ({} cells along that axis)", dims[s.axis]));
+            return Err(format!("slice {s} is outside the grid ({} cells along that axis)", dims[s.axis]).into());
         }
     }
     if !(opts.max_speed > 0.0) {
-        return Err(format!("the speed drawn red must be positive, got {}", opts.max_speed));
+        return Err(format!("the speed drawn red must be positive, got {}", opts.max_speed).into());
     }
     let px = scale(scenery, opts);
     let (w, h) = (dims[r] * px, dims[u] * px);
@@ -335,7 +337,7 @@ pub fn rasterize(scenery: &Scenery, particles: &ParticleFrame, opts: &RenderOpti
 }
 
 /// The frames a run folder holds, with their times, from `particles.pvd`.
-pub fn frames(dir: &Path) -> Result<Vec<(usize, f64, PathBuf)>, String> {
+pub fn frames(dir: &Path) -> Result<Vec<(usize, f64, PathBuf)>, HarnessError> {
     let pvd = Pvd::read(&dir.join("particles.pvd"))?;
     pvd.entries
         .iter()
@@ -359,7 +361,7 @@ const BAR: usize = 120;
 
 /// Write the picture of one frame as PNG at `out` (atomically): a two-line title, the
 /// picture, the speed bar and the region legend.
-pub fn write_picture(out: &Path, title: [&str; 2], img: &Image, max_speed: f64) -> Result<(), String> {
+pub fn write_picture(out: &Path, title: [&str; 2], img: &Image, max_speed: f64) -> Result<(), HarnessError> {
     register_font()?;
     let err = |e: &dyn std::fmt::Display| e.to_string();
     let (w, h) = (img.width + 2 * MARGIN + BAR, (img.height + TITLE + 2 * MARGIN).max(TITLE + MARGIN + 300)); // room for the bar and legend
@@ -403,15 +405,15 @@ pub fn write_picture(out: &Path, title: [&str; 2], img: &Image, max_speed: f64) 
         }
         root.present().map_err(|e| err(&e))
     };
-    tflip_io::atomic::produce_atomic(out, draw)
+    tflip_io::atomic::produce_atomic(out, draw).map_err(Into::into)
 }
 
 /// Render `which` frames (all when `None`) of the run in `dir` into `out`; returns the
 /// pictures written. Progress goes to stderr, one line per picture.
-pub fn render(dir: &Path, which: Option<&[usize]>, opts: &RenderOptions, out: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn render(dir: &Path, which: Option<&[usize]>, opts: &RenderOptions, out: &Path) -> Result<Vec<PathBuf>, HarnessError> {
     for f in ["particles.pvd", "tensor.vti"] {
         if !dir.join(f).is_file() {
-            return Err(format!("{}: no {f}; not the folder of a `tflip run` that wrote VTK output", dir.display()));
+            return Err(format!("{}: no {f}; not the folder of a `tflip run` that wrote VTK output", dir.display()).into());
         }
     }
     let all = frames(dir)?;
@@ -531,9 +533,11 @@ mod tests {
         assert_eq!(rasterize(&s, &p, &sliced).unwrap().pixel(5, 14), [255, 255, 255]);
         assert!(rasterize(&s, &none, &RenderOptions { slice: Some(Slice { axis: 1, index: 3 }), ..opts(View::Y) })
             .unwrap_err()
+            .to_string()
             .contains("outside the grid"));
         assert!(rasterize(&s, &none, &RenderOptions { slice: Some(Slice { axis: 0, index: 1 }), ..opts(View::Y) })
             .unwrap_err()
+            .to_string()
             .contains("use --view x"));
     }
 

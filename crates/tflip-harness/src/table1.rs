@@ -3,6 +3,7 @@
 use crate::experiments::{hms_string, Experiment, TABLE1};
 use crate::runner::run;
 use crate::shard::Shard;
+use crate::HarnessError;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::Path;
@@ -46,7 +47,7 @@ pub fn to_json(rows: &[Row], machine: &str) -> String {
 
 /// Merge shards' JSON (each a list of rows) into Table 1 order, with the distinct machine
 /// descriptions found; a row twice is an error.
-pub fn merge(jsons: &[(String, String)]) -> Result<(Vec<Row>, Vec<String>), String> {
+pub fn merge(jsons: &[(String, String)]) -> Result<(Vec<Row>, Vec<String>), HarnessError> {
     let mut rows: Vec<Row> = Vec::new();
     let mut machines: Vec<String> = Vec::new();
     for (file, text) in jsons {
@@ -54,7 +55,7 @@ pub fn merge(jsons: &[(String, String)]) -> Result<(Vec<Row>, Vec<String>), Stri
         for r in recs {
             let exp = *TABLE1.iter().find(|e| e.name == r.name).ok_or_else(|| format!("{file}: unknown row '{}'", r.name))?;
             if rows.iter().any(|x| x.exp.name == r.name) {
-                return Err(format!("{file}: row '{}' appears in more than one shard", r.name));
+                return Err(format!("{file}: row '{}' appears in more than one shard", r.name).into());
             }
             if !machines.contains(&r.machine) {
                 machines.push(r.machine.clone());
@@ -74,11 +75,11 @@ pub fn run_table(
     only: Option<&str>,
     shard: Option<Shard>,
     mut progress: impl FnMut(&str, usize, usize),
-) -> Result<Vec<Row>, String> {
+) -> Result<Vec<Row>, HarnessError> {
     let mut rows = Vec::new();
     let selected = TABLE1.iter().filter(|e| only.is_none_or(|o| e.name.contains(o) || e.scene.contains(o)));
     for (_, exp) in selected.enumerate().filter(|(k, _)| shard.is_none_or(|s| s.keeps(*k))) {
-        let scene = tflip_scene::load(&scenes.join(exp.scene)).map_err(|e| e.to_string())?;
+        let scene = tflip_scene::load(&scenes.join(exp.scene))?;
         let n = frames.unwrap_or(scene.time.frames);
         let r = run(scene, n, |f| progress(exp.name, f, n)).map_err(|e| format!("{}: {e}", exp.name))?;
         rows.push(Row {
@@ -90,7 +91,7 @@ pub fn run_table(
         });
     }
     if rows.is_empty() {
-        return Err(format!("--only {:?} (with the shard) matches no experiment", only.unwrap_or("")));
+        return Err(format!("--only {:?} (with the shard) matches no experiment", only.unwrap_or("")).into());
     }
     Ok(rows)
 }
@@ -144,7 +145,7 @@ mod tests {
         assert_eq!(names, ["pool", "dam", "new (face+edge)"]);
         assert_eq!(machines, ["machine A", "machine B"]);
         assert_eq!((rows[1].frames, rows[1].particles, rows[1].seconds_per_frame), (7, 11, 0.5));
-        assert!(matches!(merge(&[("a".into(), a.clone()), ("again".into(), a)]), Err(e) if e.contains("more than one shard")));
+        assert!(matches!(merge(&[("a".into(), a.clone()), ("again".into(), a)]), Err(e) if e.to_string().contains("more than one shard")));
         assert!(merge(&[(
             "x".into(),
             "[{\"name\": \"nope\", \"frames\": 1, \"particles\": 1, \"seconds_per_frame\": 1.0, \"seconds\": 1.0}]".into()

@@ -61,10 +61,10 @@ pub fn write_atomic(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), OutputEr
 /// Let `produce` write the file at a temporary path (for writers that only take a path),
 /// check that it exists, sync it and rename it to `path`. On any failure the temporary file
 /// is removed and nothing is left at `path` that was not there before.
-pub fn produce_atomic(path: &Path, produce: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
+pub fn produce_atomic(path: &Path, produce: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), crate::IoError> {
     let tmp = temp_path(path);
-    let res = (|| -> Result<(), String> {
-        produce(&tmp).map_err(|e| format!("{}: {e}", path.display()))?;
+    let res = (|| -> Result<(), crate::IoError> {
+        produce(&tmp).map_err(|message| crate::IoError::Encode { path: path.to_path_buf(), message })?;
         let f = std::fs::File::open(&tmp).map_err(err(path, "reopen"))?;
         f.sync_all().map_err(err(path, "sync"))?;
         drop(f);
@@ -164,7 +164,8 @@ mod tests {
         let e = write_atomic(&bad, "x").unwrap_err();
         assert!(e.to_string().contains("missing/b.txt"), "{e}");
         let e = produce_atomic(&d.join("c.png"), |_| Err("renderer failed".into())).unwrap_err();
-        assert!(e.contains("c.png") && e.contains("renderer failed"), "{e}");
+        assert!(matches!(&e, crate::IoError::Encode { message, .. } if message == "renderer failed"), "{e:?}");
+        assert!(e.to_string().contains("c.png"), "{e}");
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
         std::fs::remove_dir_all(&d).unwrap();
     }

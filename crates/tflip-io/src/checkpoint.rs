@@ -11,6 +11,7 @@
 //! before) are read as well. Written atomically.
 use crate::atomic::write_atomic;
 use crate::pvd::Pvd;
+use crate::IoError;
 use std::path::Path;
 use tflip_grid::layout::velocity_components;
 use tflip_grid::{CellClass, StaggeredVelocity};
@@ -167,7 +168,7 @@ pub fn encode(state: &SimState, out: &OutputState) -> Vec<u8> {
 }
 
 /// Write a checkpoint atomically.
-pub fn save(path: &Path, state: &SimState, out: &OutputState) -> Result<u64, String> {
+pub fn save(path: &Path, state: &SimState, out: &OutputState) -> Result<u64, IoError> {
     let bytes = encode(state, out);
     write_atomic(path, &bytes)?;
     Ok(bytes.len() as u64)
@@ -175,12 +176,12 @@ pub fn save(path: &Path, state: &SimState, out: &OutputState) -> Result<u64, Str
 
 /// Read a checkpoint into `state` (a freshly built state of the same scene) and return where
 /// the output stood.
-pub fn restore(path: &Path, state: &mut SimState, method: Method) -> Result<OutputState, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    decode(&bytes, state, method).map_err(|e| format!("{}: not a usable checkpoint: {e}", path.display()))
+pub fn restore(path: &Path, state: &mut SimState, method: Method) -> Result<OutputState, IoError> {
+    let bytes = std::fs::read(path).map_err(IoError::read(path))?;
+    decode(&bytes, state, method).map_err(|e| IoError::content(path, format!("not a usable checkpoint: {e}")))
 }
 
-/// [`restore`] from bytes.
+/// [`restore`] from bytes (what is wrong, if anything; [`restore`] adds the path).
 pub fn decode(bytes: &[u8], state: &mut SimState, method: Method) -> Result<OutputState, String> {
     if let Some(z) = bytes.strip_prefix(MAGIC_ZLIB) {
         let mut record = Vec::new();

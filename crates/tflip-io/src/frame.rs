@@ -1,7 +1,9 @@
 //! One output frame: particles (and, every `grid_every` frames, the grid) as VTK files, then
 //! the `.pvd` indices, rewritten only after the frame's files are complete.
+use crate::atomic::OutputError;
 use crate::pvd::Pvd;
 use crate::vtk::{self, Encoding};
+use crate::IoError;
 use std::path::{Path, PathBuf};
 use tflip_grid::CellClass;
 use tflip_ops::{Method, OpContext};
@@ -65,8 +67,8 @@ pub fn frame_of(name: &str) -> Option<usize> {
 }
 
 impl FrameWriter {
-    pub fn new(dir: &Path, opts: OutputOptions) -> Result<Self, String> {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    pub fn new(dir: &Path, opts: OutputOptions) -> Result<Self, IoError> {
+        std::fs::create_dir_all(dir).map_err(|source| OutputError { path: dir.to_path_buf(), action: "create directory", source })?;
         Ok(FrameWriter { dir: dir.to_path_buf(), opts, particles: Pvd::default(), grid: Pvd::default(), written_frames: 0, bytes: 0 })
     }
 
@@ -77,14 +79,14 @@ impl FrameWriter {
     }
 
     /// Write the static tensor field (`tensor.vti`); returns the bytes written.
-    pub fn write_tensors(&mut self, state: &SimState) -> Result<u64, String> {
+    pub fn write_tensors(&mut self, state: &SimState) -> Result<u64, IoError> {
         let b = vtk::write_tensors(&self.dir.join("tensor.vti"), &state.tensors, self.opts.encoding)?;
         self.bytes += b;
         Ok(b)
     }
 
     /// Write frame `frame` of `state`; returns the bytes written.
-    pub fn write(&mut self, frame: usize, state: &SimState, method: Method) -> Result<u64, String> {
+    pub fn write(&mut self, frame: usize, state: &SimState, method: Method) -> Result<u64, IoError> {
         let mut bytes = 0;
         let pf = particles_file(frame);
         bytes += vtk::write_particles(&self.dir.join(&pf), &state.particles, self.opts.encoding)?;

@@ -1,5 +1,6 @@
 //! The `.pvd` collection ParaView opens as a time series.
 use crate::atomic::{write_atomic, OutputError};
+use crate::IoError;
 use std::fmt::Write;
 use std::path::Path;
 
@@ -44,9 +45,9 @@ impl Pvd {
         Ok(p)
     }
     /// Read and parse an index file.
-    pub fn read(path: &Path) -> Result<Pvd, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Pvd::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn read(path: &Path) -> Result<Pvd, IoError> {
+        let text = std::fs::read_to_string(path).map_err(IoError::read(path))?;
+        Pvd::parse(&text).map_err(|e| IoError::content(path, e))
     }
 }
 

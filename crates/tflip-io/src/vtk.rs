@@ -8,6 +8,7 @@
 //! ([`crate::atomic`]).
 use crate::appended;
 use crate::atomic::write_atomic;
+use crate::IoError;
 use std::path::Path;
 use tflip_grid::{CellClass, CellClasses, GridDims, TensorField};
 use tflip_sim::particles::Particles;
@@ -184,9 +185,10 @@ impl Encoding {
     }
 
     /// Serialise `content` and write it to `path` atomically; returns the bytes written.
-    fn write(&self, path: &Path, content: Content) -> Result<u64, String> {
+    fn write(&self, path: &Path, content: Content) -> Result<u64, IoError> {
+        let encode = |message: String| IoError::Encode { path: path.to_path_buf(), message };
         let bytes = match self.format {
-            Format::Raw => appended::write(&content, *self).map_err(|e| format!("{}: {e}", path.display()))?,
+            Format::Raw => appended::write(&content, *self).map_err(encode)?,
             Format::Base64 => {
                 let data = self.dataset(content);
                 let vtk = Vtk { version: Version::new(), byte_order: ByteOrder::LittleEndian, title: String::new(), file_path: None, data };
@@ -198,7 +200,7 @@ impl Encoding {
                     Compression::Lz4 => (Compressor::LZ4, 1),
                     Compression::Lzma => (Compressor::LZMA, 0),
                 };
-                let xml = vtk.try_into_xml_format(c, level).map_err(|e| format!("{}: {e}", path.display()))?;
+                let xml = vtk.try_into_xml_format(c, level).map_err(|e| encode(e.to_string()))?;
                 xml.to_string().into_bytes()
             }
         };
@@ -209,7 +211,7 @@ impl Encoding {
 
 /// Particles with the point array `velocity` (3 components, m/s); returns the bytes written.
 /// (Speed is |velocity|, which ParaView colours by directly.)
-pub fn write_particles(path: &Path, p: &Particles, enc: Encoding) -> Result<u64, String> {
+pub fn write_particles(path: &Path, p: &Particles, enc: Encoding) -> Result<u64, IoError> {
     let points = p.x.iter().flatten().copied().collect();
     let vel = Array { name: "velocity", comps: 3, values: Values::Real(p.v.iter().flatten().copied().collect()) };
     enc.write(path, Content::Particles { points, point_data: vec![vel] })
@@ -218,7 +220,7 @@ pub fn write_particles(path: &Path, p: &Particles, enc: Encoding) -> Result<u64,
 /// Grid cell data of one frame: `cell_class` (0 fluid, 1 empty, 2 solid, as bytes),
 /// `pressure` (Pa) and `divergence` (1/s, 0 outside fluid), x fastest; returns the bytes
 /// written.
-pub fn write_grid(path: &Path, classes: &CellClasses, pressure: &[f64], divergence: &[f64], enc: Encoding) -> Result<u64, String> {
+pub fn write_grid(path: &Path, classes: &CellClasses, pressure: &[f64], divergence: &[f64], enc: Encoding) -> Result<u64, IoError> {
     let class: Vec<u8> = classes
         .classes
         .iter()
@@ -238,7 +240,7 @@ pub fn write_grid(path: &Path, classes: &CellClasses, pressure: &[f64], divergen
 
 /// The static tensor field as cell data `tensor` (9 components, row-major), written once per
 /// run; returns the bytes written.
-pub fn write_tensors(path: &Path, tensors: &TensorField, enc: Encoding) -> Result<u64, String> {
+pub fn write_tensors(path: &Path, tensors: &TensorField, enc: Encoding) -> Result<u64, IoError> {
     let t9: Vec<f64> = tensors
         .tensors
         .iter()
@@ -269,69 +271,69 @@ pub struct CellArray {
     pub data: Vec<f64>,
 }
 
-fn import(path: &Path) -> Result<DataSet, String> {
-    let mut vtk = Vtk::import(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    vtk.load_all_pieces().map_err(|e| format!("{}: {e}", path.display()))?;
+fn import(path: &Path) -> Result<DataSet, IoError> {
+    let mut vtk = Vtk::import(path).map_err(|e| IoError::content(path, e.to_string()))?;
+    vtk.load_all_pieces().map_err(|e| IoError::content(path, e.to_string()))?;
     Ok(vtk.data)
 }
 
 /// The file at `path` parsed as a raw-appended file, or `None` for a base64 one.
-fn raw_file(path: &Path) -> Result<Option<appended::RawFile>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn raw_file(path: &Path) -> Result<Option<appended::RawFile>, IoError> {
+    let bytes = std::fs::read(path).map_err(IoError::read(path))?;
     if !appended::is_raw(&bytes) {
         return Ok(None);
     }
-    appended::RawFile::parse(bytes).map(Some).map_err(|e| format!("{}: {e}", path.display()))
+    appended::RawFile::parse(bytes).map(Some).map_err(|e| IoError::content(path, e))
 }
 
-fn triples(path: &Path, what: &str, v: Vec<f64>) -> Result<Vec<[f64; 3]>, String> {
+fn triples(path: &Path, what: &str, v: Vec<f64>) -> Result<Vec<[f64; 3]>, IoError> {
     if !v.len().is_multiple_of(3) {
-        return Err(format!("{}: {what} has {} values, not a multiple of 3", path.display(), v.len()));
+        return Err(IoError::content(path, format!("{what} has {} values, not a multiple of 3", v.len())));
     }
     Ok(v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
-fn numbers(path: &Path, what: &str, b: &IOBuffer) -> Result<Vec<f64>, String> {
-    b.cast_into().ok_or_else(|| format!("{}: {what} is not numeric", path.display()))
+fn numbers(path: &Path, what: &str, b: &IOBuffer) -> Result<Vec<f64>, IoError> {
+    b.cast_into().ok_or_else(|| IoError::content(path, format!("{what} is not numeric")))
 }
 
 /// Read a particle file written by [`write_particles`] (points and the `velocity` array).
-pub fn read_particles(path: &Path) -> Result<ParticleFrame, String> {
+pub fn read_particles(path: &Path) -> Result<ParticleFrame, IoError> {
+    let at = |e: String| IoError::content(path, e);
     let mut out = ParticleFrame::default();
     if let Some(f) = raw_file(path)? {
-        let at = |e: String| format!("{}: {e}", path.display());
         out.x = triples(path, "points", f.array("Points", "Points").map_err(at)?.1)?;
         out.v = triples(path, "velocity", f.array("PointData", "velocity").map_err(at)?.1)?;
     } else {
         let DataSet::UnstructuredGrid { pieces, .. } = import(path)? else {
-            return Err(format!("{}: not an UnstructuredGrid", path.display()));
+            return Err(at("not an UnstructuredGrid".into()));
         };
         for piece in pieces {
             let Piece::Inline(p) = piece else {
-                return Err(format!("{}: a piece was not loaded", path.display()));
+                return Err(at("a piece was not loaded".into()));
             };
             let x = triples(path, "points", numbers(path, "points", &p.points)?)?;
             let vel = p.data.point.iter().find_map(|a| match a {
                 Attribute::DataArray(d) if d.name == "velocity" => Some(&d.data),
                 _ => None,
             });
-            let vel = vel.ok_or_else(|| format!("{}: no point array 'velocity'", path.display()))?;
+            let vel = vel.ok_or_else(|| at("no point array 'velocity'".into()))?;
             out.x.extend(x);
             out.v.extend(triples(path, "velocity", numbers(path, "velocity", vel)?)?);
         }
     }
     if out.v.len() != out.x.len() {
-        return Err(format!("{}: {} points but {} velocities", path.display(), out.x.len(), out.v.len()));
+        return Err(at(format!("{} points but {} velocities", out.x.len(), out.v.len())));
     }
     Ok(out)
 }
 
 /// Read the cell array `name` of an ImageData file written by [`write_grid`] or
 /// [`write_tensors`].
-pub fn read_cell_array(path: &Path, name: &str) -> Result<CellArray, String> {
-    let at = |e: String| format!("{}: {e}", path.display());
+pub fn read_cell_array(path: &Path, name: &str) -> Result<CellArray, IoError> {
+    let at = |e: String| IoError::content(path, e);
     let (dims, spacing, comps, data) = if let Some(f) = raw_file(path)? {
-        let nums = |k: &str| -> Result<Vec<f64>, String> {
+        let nums = |k: &str| -> Result<Vec<f64>, IoError> {
             let v = f.attribute("ImageData", k).ok_or_else(|| at(format!("ImageData has no {k}")))?;
             v.split_whitespace().map(|t| t.parse::<f64>().map_err(|_| at(format!("{k}: '{v}' is not numbers")))).collect()
         };
@@ -438,7 +440,8 @@ mod tests {
             for cut in [data_at + 10, data_at + 100, whole.len() / 2, whole.len() - 40] {
                 std::fs::write(&path, &whole[..cut]).unwrap();
                 let e = read_particles(&path).expect_err(&format!("{compression:?} cut at {cut}"));
-                assert!(e.starts_with(&path.display().to_string()), "{e}");
+                assert!(matches!(&e, IoError::Content { .. }) && e.path() == path, "{e:?}");
+                assert!(e.to_string().starts_with(&path.display().to_string()), "{e}");
             }
             let mut flipped = whole.clone();
             let mid = data_at + (whole.len() - data_at) / 3;
@@ -476,7 +479,7 @@ mod tests {
                 let m = m.matrix();
                 assert_eq!(back.data[9 * c..9 * c + 9], (0..9).map(|i| m[(i / 3, i % 3)]).collect::<Vec<_>>()[..]);
             }
-            let e = read_cell_array(&path, "pressure").unwrap_err();
+            let e = read_cell_array(&path, "pressure").unwrap_err().to_string();
             assert!(e.contains("no cell array 'pressure'") || e.contains("no array 'pressure'"), "{e}");
         }
         let _ = std::fs::remove_dir_all(&dir);
