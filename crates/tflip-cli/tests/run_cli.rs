@@ -21,7 +21,7 @@ fn run_writes_frames_index_and_metrics() {
     assert_eq!(lines.len(), 1 + 7, "header + 2 frames on the 1/30 s clock at Δt = 0.01 (4 + 3 steps)");
     assert!(lines[0].starts_with("step,time_s,particles,fluid_cells,div_before_max,div_before_sum,div_max"));
     assert!(lines[0].contains("t_projection_s"));
-    assert!(lines[1].starts_with("1,0.010000,32000,1600,"), "{}", lines[1]);
+    assert!(lines[1].starts_with("1,0.01,32000,1600,"), "{}", lines[1]);
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -8,15 +8,304 @@ pub struct MetricsCsv {
     log: AppendLog,
 }
 
-/// The header line; `stages` names the per-stage time columns.
+/// The header line, from [`StepMetrics`]'s serde field names; its sequence field
+/// (`stage_seconds`) gives one column per stage, `t_<stage>_s`.
 pub fn header(stages: &[&str]) -> String {
-    let mut header = String::from(
-        "step,time_s,particles,fluid_cells,div_before_max,div_before_sum,div_max,div_sum,solver_iterations,solver_residual,kinetic_energy_j",
-    );
-    for s in stages {
-        header.push_str(&format!(",t_{}_s", s.replace('-', "_")));
+    let probe = StepMetrics {
+        step: 0,
+        time: 0.0,
+        particles: 0,
+        fluid_cells: 0,
+        div_before_max: 0.0,
+        div_before_sum: 0.0,
+        div_max: 0.0,
+        div_sum: 0.0,
+        solver_iterations: 0,
+        solver_residual: 0.0,
+        kinetic_energy: 0.0,
+        stage_seconds: vec![0.0; stages.len()],
+    };
+    let mut names = Vec::new();
+    for c in flat::columns(&probe).expect("StepMetrics is a flat record") {
+        if c.sequence {
+            names.extend(stages.iter().map(|s| format!("t_{}_s", s.replace('-', "_"))));
+        } else {
+            names.push(c.name.to_string());
+        }
     }
-    header
+    names.join(",")
+}
+
+/// A flat record serialised by serde into named columns of text: each field one column, a
+/// sequence field one column per element. Integers print as integers, floats in Rust's
+/// shortest round-trip form (`{:?}`: exact; `0.01`, `1234.5`, exponents below 1e-5).
+mod flat {
+    use serde::ser::{self, Impossible, Serialize};
+
+    #[derive(Debug)]
+    pub struct Error(String);
+    impl std::fmt::Display for Error {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str(&self.0)
+        }
+    }
+    impl std::error::Error for Error {}
+    impl ser::Error for Error {
+        fn custom<T: std::fmt::Display>(msg: T) -> Self {
+            Error(msg.to_string())
+        }
+    }
+    fn unsupported<T>(what: &str) -> Result<T, Error> {
+        Err(Error(format!("a flat CSV record holds numbers and sequences of numbers, not {what}")))
+    }
+
+    /// One field: its name, its values as text, and whether it is a sequence.
+    pub struct Column {
+        pub name: &'static str,
+        pub values: Vec<String>,
+        pub sequence: bool,
+    }
+
+    /// The fields of `record`, in order.
+    pub fn columns<T: Serialize>(record: &T) -> Result<Vec<Column>, Error> {
+        record.serialize(Record(Vec::new()))
+    }
+
+    struct Record(Vec<Column>);
+    /// One field's value: numbers, or a sequence of them.
+    struct Value;
+    struct Seq(Vec<String>);
+
+    impl ser::SerializeStruct for Record {
+        type Ok = Vec<Column>;
+        type Error = Error;
+        fn serialize_field<T: ?Sized + Serialize>(&mut self, key: &'static str, value: &T) -> Result<(), Error> {
+            let (values, sequence) = value.serialize(Value)?;
+            self.0.push(Column { name: key, values, sequence });
+            Ok(())
+        }
+        fn end(self) -> Result<Self::Ok, Error> {
+            Ok(self.0)
+        }
+    }
+
+    impl ser::SerializeSeq for Seq {
+        type Ok = (Vec<String>, bool);
+        type Error = Error;
+        fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), Error> {
+            let (mut v, seq) = value.serialize(Value)?;
+            if seq || v.len() != 1 {
+                return unsupported("nested sequences");
+            }
+            self.0.push(v.remove(0));
+            Ok(())
+        }
+        fn end(self) -> Result<Self::Ok, Error> {
+            Ok((self.0, true))
+        }
+    }
+
+    macro_rules! number {
+        ($($f:ident: $t:ty),*) => {$(
+            fn $f(self, v: $t) -> Result<Self::Ok, Error> {
+                Ok((vec![v.to_string()], false))
+            }
+        )*};
+    }
+
+    impl ser::Serializer for Value {
+        type Ok = (Vec<String>, bool);
+        type Error = Error;
+        type SerializeSeq = Seq;
+        type SerializeTuple = Impossible<Self::Ok, Error>;
+        type SerializeTupleStruct = Impossible<Self::Ok, Error>;
+        type SerializeTupleVariant = Impossible<Self::Ok, Error>;
+        type SerializeMap = Impossible<Self::Ok, Error>;
+        type SerializeStruct = Impossible<Self::Ok, Error>;
+        type SerializeStructVariant = Impossible<Self::Ok, Error>;
+        number!(serialize_u8: u8, serialize_u16: u16, serialize_u32: u32, serialize_u64: u64, serialize_i8: i8, serialize_i16: i16, serialize_i32: i32, serialize_i64: i64);
+        fn serialize_f64(self, v: f64) -> Result<Self::Ok, Error> {
+            Ok((vec![format!("{v:?}")], false))
+        }
+        fn serialize_f32(self, v: f32) -> Result<Self::Ok, Error> {
+            self.serialize_f64(v as f64)
+        }
+        fn serialize_seq(self, len: Option<usize>) -> Result<Seq, Error> {
+            Ok(Seq(Vec::with_capacity(len.unwrap_or(0))))
+        }
+        fn serialize_bool(self, _: bool) -> Result<Self::Ok, Error> {
+            unsupported("booleans")
+        }
+        fn serialize_char(self, _: char) -> Result<Self::Ok, Error> {
+            unsupported("characters")
+        }
+        fn serialize_str(self, _: &str) -> Result<Self::Ok, Error> {
+            unsupported("strings")
+        }
+        fn serialize_bytes(self, _: &[u8]) -> Result<Self::Ok, Error> {
+            unsupported("bytes")
+        }
+        fn serialize_none(self) -> Result<Self::Ok, Error> {
+            unsupported("options")
+        }
+        fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<Self::Ok, Error> {
+            unsupported("options")
+        }
+        fn serialize_unit(self) -> Result<Self::Ok, Error> {
+            unsupported("unit")
+        }
+        fn serialize_unit_struct(self, _: &'static str) -> Result<Self::Ok, Error> {
+            unsupported("unit structs")
+        }
+        fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<Self::Ok, Error> {
+            unsupported("enums")
+        }
+        fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> Result<Self::Ok, Error> {
+            v.serialize(self)
+        }
+        fn serialize_newtype_variant<T: ?Sized + Serialize>(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: &T,
+        ) -> Result<Self::Ok, Error> {
+            unsupported("enums")
+        }
+        fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, Error> {
+            unsupported("tuples")
+        }
+        fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeTupleStruct, Error> {
+            unsupported("tuple structs")
+        }
+        fn serialize_tuple_variant(self, _: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeTupleVariant, Error> {
+            unsupported("enums")
+        }
+        fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, Error> {
+            unsupported("maps")
+        }
+        fn serialize_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeStruct, Error> {
+            unsupported("nested structs")
+        }
+        fn serialize_struct_variant(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: usize,
+        ) -> Result<Self::SerializeStructVariant, Error> {
+            unsupported("enums")
+        }
+    }
+
+    /// The record itself: only a struct.
+    impl ser::Serializer for Record {
+        type Ok = Vec<Column>;
+        type Error = Error;
+        type SerializeSeq = Impossible<Self::Ok, Error>;
+        type SerializeTuple = Impossible<Self::Ok, Error>;
+        type SerializeTupleStruct = Impossible<Self::Ok, Error>;
+        type SerializeTupleVariant = Impossible<Self::Ok, Error>;
+        type SerializeMap = Impossible<Self::Ok, Error>;
+        type SerializeStruct = Self;
+        type SerializeStructVariant = Impossible<Self::Ok, Error>;
+        fn serialize_struct(self, _: &'static str, _: usize) -> Result<Self, Error> {
+            Ok(self)
+        }
+        fn serialize_bool(self, _: bool) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_i8(self, _: i8) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_i16(self, _: i16) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_i32(self, _: i32) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_i64(self, _: i64) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_u8(self, _: u8) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_u16(self, _: u16) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_u32(self, _: u32) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_u64(self, _: u64) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_f32(self, _: f32) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_f64(self, _: f64) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_char(self, _: char) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_str(self, _: &str) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_bytes(self, _: &[u8]) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_none(self) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_unit(self) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_unit_struct(self, _: &'static str) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, _: &T) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_newtype_variant<T: ?Sized + Serialize>(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: &T,
+        ) -> Result<Self::Ok, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeTupleStruct, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_tuple_variant(self, _: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeTupleVariant, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, Error> {
+            unsupported("a bare value")
+        }
+        fn serialize_struct_variant(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: usize,
+        ) -> Result<Self::SerializeStructVariant, Error> {
+            unsupported("a bare value")
+        }
+    }
 }
 
 impl MetricsCsv {
@@ -28,25 +317,11 @@ impl MetricsCsv {
     pub fn resume(path: &Path, len: u64) -> Result<Self, OutputError> {
         Ok(MetricsCsv { log: AppendLog::reopen_at(path, len)? })
     }
-    /// Buffer one row; it reaches the file at the next [`MetricsCsv::flush`].
+    /// Buffer one row; it reaches the file at the next [`MetricsCsv::flush`]. The columns
+    /// are [`StepMetrics`]'s fields in order, through serde (as [`header`] names them).
     pub fn row(&mut self, m: &StepMetrics) {
-        let mut line = format!(
-            "{},{:.6},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e}",
-            m.step,
-            m.time,
-            m.particles,
-            m.fluid_cells,
-            m.div_before_max,
-            m.div_before_sum,
-            m.div_max,
-            m.div_sum,
-            m.solver_iterations,
-            m.solver_residual,
-            m.kinetic_energy
-        );
-        for t in &m.stage_seconds {
-            line.push_str(&format!(",{t:.6}"));
-        }
+        let cols = flat::columns(m).expect("StepMetrics is a flat record");
+        let line = cols.iter().flat_map(|c| c.values.iter().map(String::as_str)).collect::<Vec<_>>().join(",");
         self.log.push(&line);
     }
     /// Append the buffered rows (once per frame).
@@ -55,5 +330,71 @@ impl MetricsCsv {
     }
     pub fn committed(&self) -> u64 {
         self.log.committed()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics() -> StepMetrics {
+        StepMetrics {
+            step: 7,
+            time: 0.07,
+            particles: 32000,
+            fluid_cells: 1644,
+            div_before_max: 12.5,
+            div_before_sum: 3e-300,
+            div_max: 1.25e-9,
+            div_sum: 0.0,
+            solver_iterations: 31,
+            solver_residual: 9.7e-11,
+            kinetic_energy: 1234.5,
+            stage_seconds: vec![0.001, 0.25],
+        }
+    }
+
+    /// The header names every field (units in the names), one column per stage, and a row
+    /// has as many columns, each value exact (floats read back bit for bit).
+    #[test]
+    fn rows_follow_the_header_and_hold_exact_values() {
+        let h = header(&["p2g", "advect-tensor"]);
+        assert_eq!(
+            h,
+            "step,time_s,particles,fluid_cells,div_before_max,div_before_sum,div_max,div_sum,solver_iterations,solver_residual,kinetic_energy_j,t_p2g_s,t_advect_tensor_s"
+        );
+        let dir = std::env::temp_dir().join(format!("tflip-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("m.csv");
+        let mut csv = MetricsCsv::create(&path, &["p2g", "advect-tensor"]).unwrap();
+        let m = metrics();
+        csv.row(&m);
+        csv.flush().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 2);
+        let row: Vec<&str> = lines[1].split(',').collect();
+        assert_eq!(row.len(), h.split(',').count());
+        assert_eq!(row[0], "7");
+        assert_eq!(row[2], "32000");
+        let f = |i: usize| row[i].parse::<f64>().unwrap();
+        assert_eq!([f(1), f(5), f(6), f(10), f(11), f(12)], [m.time, m.div_before_sum, m.div_max, m.kinetic_energy, 0.001, 0.25]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Fields the flat format cannot hold are refused, not written wrong.
+    #[test]
+    fn nested_records_are_refused() {
+        #[derive(serde::Serialize)]
+        struct Nested {
+            a: u64,
+            b: Vec<Vec<f64>>,
+        }
+        #[derive(serde::Serialize)]
+        struct Text {
+            a: String,
+        }
+        assert!(flat::columns(&Nested { a: 1, b: vec![vec![1.0]] }).is_err());
+        assert!(flat::columns(&Text { a: "x".into() }).is_err());
     }
 }

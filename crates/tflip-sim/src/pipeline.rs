@@ -113,10 +113,12 @@ pub struct StageTiming {
     pub seconds: f64,
 }
 
-/// Per-step numbers (one CSV row).
+/// Per-step numbers (one CSV row: `tflip-io::csv` writes the fields in this order, named
+/// as serde names them).
 #[derive(Clone, Debug, Serialize)]
 pub struct StepMetrics {
     pub step: u64,
+    #[serde(rename = "time_s")]
     pub time: f64,
     pub particles: usize,
     pub fluid_cells: usize,
@@ -126,8 +128,9 @@ pub struct StepMetrics {
     pub div_sum: f64,
     pub solver_iterations: usize,
     pub solver_residual: f64,
+    #[serde(rename = "kinetic_energy_j")]
     pub kinetic_energy: f64,
-    /// Seconds per stage this step, in pipeline order.
+    /// Seconds per stage this step, in pipeline order (columns `t_<stage>_s`).
     pub stage_seconds: Vec<f64>,
 }
 
