@@ -334,12 +334,56 @@ pub fn velocity_components(dims: &GridDims, with_edges: bool) -> Vec<ComponentLa
     v
 }
 
+/// The velocity points of a layout: one lattice per kind of point (faces normal to each
+/// axis, then edges along each axis), with the components stored at each point of it in
+/// storage order — one at a face, two at an edge. For rules that act on a point's stored
+/// components together (eq. 4.14's `T_m u_m`).
+pub struct PointLattice {
+    pub lattice: Lattice,
+    pub components: Vec<ComponentLattice>,
+}
+
+/// [`velocity_components`] grouped by the point they are stored at.
+pub fn velocity_points(dims: &GridDims, with_edges: bool) -> Vec<PointLattice> {
+    let mut out: Vec<PointLattice> = Vec::new();
+    for c in velocity_components(dims, with_edges) {
+        let same_point = |p: &PointLattice| match (p.components[0].storage, c.storage) {
+            (Storage::Edge { along: a, .. }, Storage::Edge { along: b, .. }) => a == b,
+            _ => false,
+        };
+        match out.last_mut() {
+            Some(p) if same_point(p) => p.components.push(c),
+            _ => out.push(PointLattice { lattice: c.lattice, components: vec![c] }),
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// The numbering of `tflip mask` and the masks: dk fastest, centre 13; the cell order is
     /// x fastest and visits every offset once.
+    /// Points group the stored components: three face lattices of one component, three edge
+    /// lattices of two (the components across the edge), in storage order.
+    #[test]
+    fn velocity_points_group_the_components_by_point() {
+        let dims = GridDims::new([3, 4, 5], 1.0);
+        for with_edges in [false, true] {
+            let points = velocity_points(&dims, with_edges);
+            let flat: Vec<Storage> = points.iter().flat_map(|p| p.components.iter().map(|c| c.storage)).collect();
+            let want: Vec<Storage> = velocity_components(&dims, with_edges).iter().map(|c| c.storage).collect();
+            assert_eq!(flat, want);
+            assert_eq!(points.len(), if with_edges { 6 } else { 3 });
+            for p in &points {
+                assert!(p.components.iter().all(|c| c.lattice == p.lattice));
+                let n = if matches!(p.components[0].storage, Storage::Face(_)) { 1 } else { 2 };
+                assert_eq!(p.components.len(), n);
+            }
+        }
+    }
+
     #[test]
     fn offsets27_number_the_block_once() {
         assert_eq!(Offset27::of([-1, -1, -1]).index(), 0);

@@ -7,6 +7,7 @@
 //! * Face + edge method (eq. 4.14): every fluid–empty face and edge velocity becomes
 //!   `T_m u_m` (stored components only), `T_m` the mean tensor of the incident cells.
 use serde::{Deserialize, Serialize};
+use tflip_grid::layout::velocity_points;
 use tflip_grid::{Axis, Cell, CellClass, Lattice, StaggeredVelocity};
 use tflip_ops::{CellView, OpContext, Point};
 
@@ -62,27 +63,23 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
         cells.iter().any(|c| ctx.class(*c) == CellClass::Fluid) && cells.iter().any(|c| ctx.class(*c) == CellClass::Empty)
     };
     let fluid = ctx.classes.bounding_box(CellClass::Fluid);
-    for a in Axis::ALL {
-        let f = &mut vel.faces;
-        for (idx, at) in near_fluid(&Lattice::faces(&ctx.dims, a), fluid) {
-            let p = Point::Face { axis: a, at };
-            if boundary(&p) {
-                f.face_u[a.index()][idx] *= p.tensor(ctx)[(a.index(), a.index())];
+    for pl in velocity_points(&ctx.dims, vel.edges.is_some()) {
+        let comps = &pl.components;
+        for (idx, at) in near_fluid(&pl.lattice, fluid) {
+            let p = Point::of_sample(comps[0].storage, at);
+            if !boundary(&p) {
+                continue;
             }
-        }
-    }
-    if let Some(e) = vel.edges.as_mut() {
-        for along in Axis::ALL {
-            let (ca, cb) = along.others();
-            for (idx, at) in near_fluid(&Lattice::edges(&ctx.dims, along), fluid) {
-                let p = Point::Edge { along, at };
-                if boundary(&p) {
-                    let t = p.tensor(ctx);
-                    let (ua, ub) = (e.edge_u[along.index()][0][idx], e.edge_u[along.index()][1][idx]);
-                    let (i, j) = (ca.index(), cb.index());
-                    e.edge_u[along.index()][0][idx] = t[(i, i)] * ua + t[(i, j)] * ub;
-                    e.edge_u[along.index()][1][idx] = t[(j, i)] * ua + t[(j, j)] * ub;
-                }
+            let t = p.tensor(ctx);
+            // u_m: the stored components of the point (one at a face, two at an edge).
+            let mut u = [0.0; 2];
+            for (k, c) in comps.iter().enumerate() {
+                u[k] = vel.component(c.storage)[idx];
+            }
+            for c in comps {
+                let row = c.comp.index();
+                let tu = (1..comps.len()).fold(t[(row, comps[0].comp.index())] * u[0], |s, l| s + t[(row, comps[l].comp.index())] * u[l]);
+                vel.component_mut(c.storage)[idx] = tu;
             }
         }
     }
