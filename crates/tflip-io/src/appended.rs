@@ -48,16 +48,22 @@ fn compress_block(c: Compression, b: &[u8]) -> Result<Vec<u8>, String> {
     }
 }
 
+/// The largest block a header may declare (tflip writes 128 KiB): a damaged header must not
+/// make the reader allocate or inflate without bound.
+const MAX_BLOCK: usize = 1 << 26;
+
 fn decompress_block(c: Compression, b: &[u8], size: usize) -> Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(size);
+    let mut out = Vec::with_capacity(size.min(1 << 24));
+    // One byte more than the header says, so a longer stream is seen without inflating it all.
+    let limit = size as u64 + 1;
     match c {
         Compression::None => out.extend_from_slice(b),
         Compression::Zlib => {
-            flate2::read::ZlibDecoder::new(b).read_to_end(&mut out).map_err(|e| e.to_string())?;
+            flate2::read::ZlibDecoder::new(b).take(limit).read_to_end(&mut out).map_err(|e| e.to_string())?;
         }
         Compression::Lz4 => out = lz4_flex::block::decompress(b, size).map_err(|e| e.to_string())?,
         Compression::Lzma => {
-            xz2::read::XzDecoder::new(b).read_to_end(&mut out).map_err(|e| e.to_string())?;
+            xz2::read::XzDecoder::new(b).take(limit).read_to_end(&mut out).map_err(|e| e.to_string())?;
         }
     }
     if out.len() != size {
@@ -357,12 +363,12 @@ impl RawFile {
         let nb = u64_at(offset)?;
         let bs = u64_at(offset + 8)?;
         let last = u64_at(offset + 16)?;
-        if nb > d.len() / 8 || bs == 0 {
-            return Err(format!("a compression header of {nb} blocks of {bs} bytes"));
+        if nb > d.len() / 8 || bs == 0 || bs > MAX_BLOCK || last > bs {
+            return Err(format!("a compression header of {nb} blocks of {bs} bytes (last {last})"));
         }
         let sizes = (0..nb).map(|k| u64_at(offset + 24 + 8 * k)).collect::<Result<Vec<_>, _>>()?;
         let mut at = offset + 24 + 8 * nb;
-        let mut out = Vec::with_capacity(nb * bs);
+        let mut out = Vec::with_capacity(nb.saturating_mul(bs).min(1 << 26));
         for (k, &s) in sizes.iter().enumerate() {
             let size = if k + 1 == nb && last > 0 { last } else { bs };
             out.extend(decompress_block(self.compression, slice(at, s)?, size)?);

@@ -443,6 +443,16 @@ mod tests {
                 assert!(matches!(&e, IoError::Content { .. }) && e.path() == path, "{e:?}");
                 assert!(e.to_string().starts_with(&path.display().to_string()), "{e}");
             }
+            if compression != Compression::None {
+                // A header declaring huge blocks (or more blocks than the data holds) is refused
+                // before anything is allocated for them.
+                for (at, value) in [(8, u64::MAX / 3), (8, 1 << 40), (0, u64::MAX)] {
+                    let mut bad = whole.clone();
+                    bad[data_at + at..data_at + at + 8].copy_from_slice(&value.to_le_bytes());
+                    std::fs::write(&path, &bad).unwrap();
+                    assert!(read_particles(&path).is_err(), "{compression:?}: header word {at} = {value}");
+                }
+            }
             let mut flipped = whole.clone();
             let mid = data_at + (whole.len() - data_at) / 3;
             flipped[mid] ^= 0x5a;
