@@ -56,9 +56,10 @@ pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
 fn key_at(text: &str, at: usize) -> String {
     let at = at.min(text.len());
     let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
-    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    let raw_line = text[line_start..].lines().next().unwrap_or("");
+    let line = raw_line.trim();
     // The table the line belongs to: the last header at or before it.
-    let upto = &text[..line_start + line.len().min(text.len() - line_start)];
+    let upto = &text[..line_start + raw_line.len()];
     let header = upto.lines().rev().map(str::trim).find(|l| l.starts_with('['));
     let table = header.map(|h| {
         let name = h.trim_matches(|c| c == '[' || c == ']').trim();
@@ -103,7 +104,7 @@ mod tests {
 
     #[test]
     fn keys_of_lines() {
-        let t = "name = 1\n[grid]\nsize = [1]\n\n[[tensors]]\nkind = \"box\"\n[[tensors]]\nkind = \"layer\"\naxis = \"w\"\n";
+        let t = "name = 1\n[grid]\nsize = [1]\n\n[[tensors]]\nkind = \"box\"\n  [[tensors]]\nkind = \"layer\"\naxis = \"w\"\n";
         assert_eq!(key_at(t, 2), "name");
         assert_eq!(key_at(t, t.find("size").unwrap() + 8), "grid.size");
         assert_eq!(key_at(t, t.find("\"w\"").unwrap()), "tensors[1].axis");
