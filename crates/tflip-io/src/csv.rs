@@ -68,108 +68,115 @@ mod flat {
 
     /// The fields of `record`, in order.
     pub fn columns<T: Serialize>(record: &T) -> Result<Vec<Column>, Error> {
-        record.serialize(Record(Vec::new()))
+        match record.serialize(Value)? {
+            Out::Record(c) => Ok(c),
+            Out::Values(..) => unsupported("a bare value (a record is a struct)"),
+        }
     }
 
-    struct Record(Vec<Column>);
-    /// One field's value: numbers, or a sequence of them.
+    /// What a value serialises to: a record's columns (at the top), or a field's values and
+    /// whether it is a sequence.
+    enum Out {
+        Record(Vec<Column>),
+        Values(Vec<String>, bool),
+    }
+
     struct Value;
+    struct Record(Vec<Column>);
     struct Seq(Vec<String>);
 
     impl ser::SerializeStruct for Record {
-        type Ok = Vec<Column>;
+        type Ok = Out;
         type Error = Error;
         fn serialize_field<T: ?Sized + Serialize>(&mut self, key: &'static str, value: &T) -> Result<(), Error> {
-            let (values, sequence) = value.serialize(Value)?;
-            self.0.push(Column { name: key, values, sequence });
+            match value.serialize(Value)? {
+                Out::Values(values, sequence) => self.0.push(Column { name: key, values, sequence }),
+                Out::Record(_) => return unsupported("nested structs"),
+            }
             Ok(())
         }
-        fn end(self) -> Result<Self::Ok, Error> {
-            Ok(self.0)
+        fn end(self) -> Result<Out, Error> {
+            Ok(Out::Record(self.0))
         }
     }
 
     impl ser::SerializeSeq for Seq {
-        type Ok = (Vec<String>, bool);
+        type Ok = Out;
         type Error = Error;
         fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), Error> {
-            let (mut v, seq) = value.serialize(Value)?;
-            if seq || v.len() != 1 {
-                return unsupported("nested sequences");
+            match value.serialize(Value)? {
+                Out::Values(mut v, false) if v.len() == 1 => self.0.push(v.remove(0)),
+                _ => return unsupported("nested sequences or structs"),
             }
-            self.0.push(v.remove(0));
             Ok(())
         }
-        fn end(self) -> Result<Self::Ok, Error> {
-            Ok((self.0, true))
+        fn end(self) -> Result<Out, Error> {
+            Ok(Out::Values(self.0, true))
         }
     }
 
     macro_rules! number {
         ($($f:ident: $t:ty),*) => {$(
-            fn $f(self, v: $t) -> Result<Self::Ok, Error> {
-                Ok((vec![v.to_string()], false))
+            fn $f(self, v: $t) -> Result<Out, Error> {
+                Ok(Out::Values(vec![v.to_string()], false))
             }
         )*};
     }
 
     impl ser::Serializer for Value {
-        type Ok = (Vec<String>, bool);
+        type Ok = Out;
         type Error = Error;
         type SerializeSeq = Seq;
-        type SerializeTuple = Impossible<Self::Ok, Error>;
-        type SerializeTupleStruct = Impossible<Self::Ok, Error>;
-        type SerializeTupleVariant = Impossible<Self::Ok, Error>;
-        type SerializeMap = Impossible<Self::Ok, Error>;
-        type SerializeStruct = Impossible<Self::Ok, Error>;
-        type SerializeStructVariant = Impossible<Self::Ok, Error>;
+        type SerializeTuple = Impossible<Out, Error>;
+        type SerializeTupleStruct = Impossible<Out, Error>;
+        type SerializeTupleVariant = Impossible<Out, Error>;
+        type SerializeMap = Impossible<Out, Error>;
+        type SerializeStruct = Record;
+        type SerializeStructVariant = Impossible<Out, Error>;
         number!(serialize_u8: u8, serialize_u16: u16, serialize_u32: u32, serialize_u64: u64, serialize_i8: i8, serialize_i16: i16, serialize_i32: i32, serialize_i64: i64);
-        fn serialize_f64(self, v: f64) -> Result<Self::Ok, Error> {
-            Ok((vec![format!("{v:?}")], false))
+        fn serialize_f64(self, v: f64) -> Result<Out, Error> {
+            Ok(Out::Values(vec![format!("{v:?}")], false))
         }
-        fn serialize_f32(self, v: f32) -> Result<Self::Ok, Error> {
+        fn serialize_f32(self, v: f32) -> Result<Out, Error> {
             self.serialize_f64(v as f64)
         }
         fn serialize_seq(self, len: Option<usize>) -> Result<Seq, Error> {
             Ok(Seq(Vec::with_capacity(len.unwrap_or(0))))
         }
-        fn serialize_bool(self, _: bool) -> Result<Self::Ok, Error> {
-            unsupported("booleans")
+        fn serialize_struct(self, _: &'static str, _: usize) -> Result<Record, Error> {
+            Ok(Record(Vec::new()))
         }
-        fn serialize_char(self, _: char) -> Result<Self::Ok, Error> {
-            unsupported("characters")
-        }
-        fn serialize_str(self, _: &str) -> Result<Self::Ok, Error> {
-            unsupported("strings")
-        }
-        fn serialize_bytes(self, _: &[u8]) -> Result<Self::Ok, Error> {
-            unsupported("bytes")
-        }
-        fn serialize_none(self) -> Result<Self::Ok, Error> {
-            unsupported("options")
-        }
-        fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<Self::Ok, Error> {
-            unsupported("options")
-        }
-        fn serialize_unit(self) -> Result<Self::Ok, Error> {
-            unsupported("unit")
-        }
-        fn serialize_unit_struct(self, _: &'static str) -> Result<Self::Ok, Error> {
-            unsupported("unit structs")
-        }
-        fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<Self::Ok, Error> {
-            unsupported("enums")
-        }
-        fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> Result<Self::Ok, Error> {
+        fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> Result<Out, Error> {
             v.serialize(self)
         }
-        fn serialize_newtype_variant<T: ?Sized + Serialize>(
-            self,
-            _: &'static str,
-            _: u32,
-            _: &'static str,
-            _: &T,
-        ) -> Result<Self::Ok, Error> {
+        fn serialize_bool(self, _: bool) -> Result<Out, Error> {
+            unsupported("booleans")
+        }
+        fn serialize_char(self, _: char) -> Result<Out, Error> {
+            unsupported("characters")
+        }
+        fn serialize_str(self, _: &str) -> Result<Out, Error> {
+            unsupported("strings")
+        }
+        fn serialize_bytes(self, _: &[u8]) -> Result<Out, Error> {
+            unsupported("bytes")
+        }
+        fn serialize_none(self) -> Result<Out, Error> {
+            unsupported("options")
+        }
+        fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<Out, Error> {
+            unsupported("options")
+        }
+        fn serialize_unit(self) -> Result<Out, Error> {
+            unsupported("unit")
+        }
+        fn serialize_unit_struct(self, _: &'static str) -> Result<Out, Error> {
+            unsupported("unit structs")
+        }
+        fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<Out, Error> {
+            unsupported("enums")
+        }
+        fn serialize_newtype_variant<T: ?Sized + Serialize>(self, _: &'static str, _: u32, _: &'static str, _: &T) -> Result<Out, Error> {
             unsupported("enums")
         }
         fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, Error> {
@@ -184,9 +191,6 @@ mod flat {
         fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, Error> {
             unsupported("maps")
         }
-        fn serialize_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeStruct, Error> {
-            unsupported("nested structs")
-        }
         fn serialize_struct_variant(
             self,
             _: &'static str,
@@ -195,115 +199,6 @@ mod flat {
             _: usize,
         ) -> Result<Self::SerializeStructVariant, Error> {
             unsupported("enums")
-        }
-    }
-
-    /// The record itself: only a struct.
-    impl ser::Serializer for Record {
-        type Ok = Vec<Column>;
-        type Error = Error;
-        type SerializeSeq = Impossible<Self::Ok, Error>;
-        type SerializeTuple = Impossible<Self::Ok, Error>;
-        type SerializeTupleStruct = Impossible<Self::Ok, Error>;
-        type SerializeTupleVariant = Impossible<Self::Ok, Error>;
-        type SerializeMap = Impossible<Self::Ok, Error>;
-        type SerializeStruct = Self;
-        type SerializeStructVariant = Impossible<Self::Ok, Error>;
-        fn serialize_struct(self, _: &'static str, _: usize) -> Result<Self, Error> {
-            Ok(self)
-        }
-        fn serialize_bool(self, _: bool) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_i8(self, _: i8) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_i16(self, _: i16) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_i32(self, _: i32) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_i64(self, _: i64) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_u8(self, _: u8) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_u16(self, _: u16) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_u32(self, _: u32) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_u64(self, _: u64) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_f32(self, _: f32) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_f64(self, _: f64) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_char(self, _: char) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_str(self, _: &str) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_bytes(self, _: &[u8]) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_none(self) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_unit(self) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_unit_struct(self, _: &'static str) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, _: &T) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_newtype_variant<T: ?Sized + Serialize>(
-            self,
-            _: &'static str,
-            _: u32,
-            _: &'static str,
-            _: &T,
-        ) -> Result<Self::Ok, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeTupleStruct, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_tuple_variant(self, _: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeTupleVariant, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, Error> {
-            unsupported("a bare value")
-        }
-        fn serialize_struct_variant(
-            self,
-            _: &'static str,
-            _: u32,
-            _: &'static str,
-            _: usize,
-        ) -> Result<Self::SerializeStructVariant, Error> {
-            unsupported("a bare value")
         }
     }
 }
