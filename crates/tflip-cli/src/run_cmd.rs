@@ -96,7 +96,7 @@ impl RunOptions {
             self.vtk,
             self.every,
             self.output.grid_every,
-            if e.precision == Precision::F32 { "f32" } else { "f64" },
+            e.precision.name(),
             e.compression.name(),
             e.format.name(),
             self.checkpoint_every

@@ -278,7 +278,7 @@ impl RawFile {
                 .find(|a| a.0 == "offset")
                 .and_then(|a| a.1.parse().ok())
                 .ok_or_else(|| format!("'{name}' in {section} has no offset"))?;
-            f.extent(offset).map_err(|e| format!("'{name}' in {section}: {e}"))?;
+            f.blocks(offset).map_err(|e| format!("'{name}' in {section}: {e}"))?;
         }
         Ok(f)
     }
@@ -326,53 +326,42 @@ impl RawFile {
         usize::try_from(u64::from_le_bytes(d[i..end].try_into().unwrap())).map_err(|e| e.to_string())
     }
 
-    /// Where the array at `offset` ends in the data, checking that its header and blocks lie
-    /// inside it.
-    fn extent(&self, offset: usize) -> Result<usize, String> {
-        let d = &self.data;
-        let u64_at = |i: usize| self.u64_at(i);
-        let end = if self.compression == Compression::None {
-            (offset + 8).checked_add(u64_at(offset)?)
+    /// The stored blocks of the array at `offset` — (start, stored length, uncompressed
+    /// length) each, one block when uncompressed — read from its header, checking that the
+    /// header is sane and that every block lies inside the data.
+    fn blocks(&self, offset: usize) -> Result<Vec<(usize, usize, usize)>, String> {
+        let inside = |start: usize, len: usize| start.checked_add(len).is_some_and(|e| e <= self.data.len());
+        let blocks = if self.compression == Compression::None {
+            let n = self.u64_at(offset)?;
+            vec![(offset + 8, n, n)]
         } else {
-            let nb = u64_at(offset)?;
-            if nb > d.len() / 8 {
-                return Err(format!("a compression header of {nb} blocks"));
+            let nb = self.u64_at(offset)?;
+            let bs = self.u64_at(offset + 8)?;
+            let last = self.u64_at(offset + 16)?;
+            if nb > self.data.len() / 8 || bs == 0 || bs > MAX_BLOCK || last > bs {
+                return Err(format!("a compression header of {nb} blocks of {bs} bytes (last {last})"));
             }
-            let mut at = Some(offset + 24 + 8 * nb);
+            let mut at = offset + 24 + 8 * nb;
+            let mut out = Vec::with_capacity(nb);
             for k in 0..nb {
-                at = at.and_then(|a| a.checked_add(u64_at(offset + 24 + 8 * k).ok()?));
+                let len = self.u64_at(offset + 24 + 8 * k)?;
+                out.push((at, len, if k + 1 == nb && last > 0 { last } else { bs }));
+                at = at.checked_add(len).ok_or("a block size overflows")?;
             }
-            at
+            out
         };
-        end.filter(|&e| e <= d.len()).ok_or_else(|| "the appended data ends inside the array".to_string())
+        if blocks.iter().all(|&(start, len, _)| inside(start, len)) {
+            Ok(blocks)
+        } else {
+            Err("the appended data ends inside the array".into())
+        }
     }
 
     fn bytes_at(&self, offset: usize) -> Result<Vec<u8>, String> {
-        let d = &self.data;
-        let u64_at = |i: usize| self.u64_at(i);
-        let slice = |from: usize, len: usize| -> Result<&[u8], String> {
-            from.checked_add(len)
-                .filter(|&e| e <= d.len())
-                .map(|e| &d[from..e])
-                .ok_or_else(|| "the appended data ends inside an array".to_string())
-        };
-        if self.compression == Compression::None {
-            let n = u64_at(offset)?;
-            return Ok(slice(offset + 8, n)?.to_vec());
-        }
-        let nb = u64_at(offset)?;
-        let bs = u64_at(offset + 8)?;
-        let last = u64_at(offset + 16)?;
-        if nb > d.len() / 8 || bs == 0 || bs > MAX_BLOCK || last > bs {
-            return Err(format!("a compression header of {nb} blocks of {bs} bytes (last {last})"));
-        }
-        let sizes = (0..nb).map(|k| u64_at(offset + 24 + 8 * k)).collect::<Result<Vec<_>, _>>()?;
-        let mut at = offset + 24 + 8 * nb;
-        let mut out = Vec::with_capacity(nb.saturating_mul(bs).min(1 << 26));
-        for (k, &s) in sizes.iter().enumerate() {
-            let size = if k + 1 == nb && last > 0 { last } else { bs };
-            out.extend(decompress_block(self.compression, slice(at, s)?, size)?);
-            at += s;
+        let blocks = self.blocks(offset)?;
+        let mut out = Vec::with_capacity(blocks.iter().map(|b| b.2).sum::<usize>().min(1 << 26));
+        for (start, len, size) in blocks {
+            out.extend(decompress_block(self.compression, &self.data[start..start + len], size)?);
         }
         Ok(out)
     }

@@ -11,20 +11,7 @@ pub struct MetricsCsv {
 /// The header line, from [`StepMetrics`]'s serde field names; its sequence field
 /// (`stage_seconds`) gives one column per stage, `t_<stage>_s`.
 pub fn header(stages: &[&str]) -> String {
-    let probe = StepMetrics {
-        step: 0,
-        time: 0.0,
-        particles: 0,
-        fluid_cells: 0,
-        div_before_max: 0.0,
-        div_before_sum: 0.0,
-        div_max: 0.0,
-        div_sum: 0.0,
-        solver_iterations: 0,
-        solver_residual: 0.0,
-        kinetic_energy: 0.0,
-        stage_seconds: vec![0.0; stages.len()],
-    };
+    let probe = StepMetrics { stage_seconds: vec![0.0; stages.len()], ..StepMetrics::default() };
     let mut names = Vec::new();
     for c in flat::columns(&probe).expect("StepMetrics is a flat record") {
         if c.sequence {

@@ -15,84 +15,51 @@ use tflip_sim::particles::Particles;
 use vtkio::model::*;
 use vtkio::xml::Compressor;
 
-/// Floating-point width of the written arrays.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Precision {
-    F32,
-    F64,
-}
-
-impl std::str::FromStr for Precision {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "f32" => Ok(Precision::F32),
-            "f64" => Ok(Precision::F64),
-            o => Err(format!("expected f32 or f64, got '{o}'")),
+/// An output option's one spelling: `name()` and `FromStr` read the same table.
+macro_rules! spelled {
+    ($(#[$doc:meta])* $t:ident { $($(#[$vdoc:meta])* $v:ident = $s:literal),+ $(,)? }) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub enum $t {
+            $($(#[$vdoc])* $v),+
         }
-    }
-}
-
-/// Compression of the binary arrays. VTK and ParaView read all four; meshio reads all but
-/// LZ4.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Compression {
-    None,
-    Zlib,
-    Lz4,
-    Lzma,
-}
-
-impl Compression {
-    pub fn name(self) -> &'static str {
-        match self {
-            Compression::None => "none",
-            Compression::Zlib => "zlib",
-            Compression::Lz4 => "lz4",
-            Compression::Lzma => "lzma",
+        impl $t {
+            const SPELLINGS: &'static [($t, &'static str)] = &[$(($t::$v, $s)),+];
+            pub fn name(self) -> &'static str {
+                Self::SPELLINGS.iter().find(|(v, _)| *v == self).map(|(_, s)| *s).expect("every variant is spelled")
+            }
         }
-    }
-}
-
-impl std::str::FromStr for Compression {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "none" => Ok(Compression::None),
-            "zlib" => Ok(Compression::Zlib),
-            "lz4" => Ok(Compression::Lz4),
-            "lzma" => Ok(Compression::Lzma),
-            o => Err(format!("expected none, zlib, lz4 or lzma, got '{o}'")),
+        impl std::str::FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                Self::SPELLINGS.iter().find(|(_, n)| *n == s).map(|(v, _)| *v).ok_or_else(|| {
+                    let names: Vec<&str> = Self::SPELLINGS.iter().map(|(_, n)| *n).collect();
+                    let (last, rest) = names.split_last().expect("a spelled enum has variants");
+                    format!("expected {} or {last}, got '{s}'", rest.join(", "))
+                })
+            }
         }
-    }
+    };
 }
 
-/// Where the binary arrays go.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Format {
-    /// Raw bytes appended after the XML header (VTK's `appended` + `raw`).
-    Raw,
-    /// Base64 inside each `DataArray` (vtkio's writer; valid XML, a third larger).
-    Base64,
+spelled! {
+    /// Floating-point width of the written arrays.
+    Precision { F32 = "f32", F64 = "f64" }
 }
 
-impl Format {
-    pub fn name(self) -> &'static str {
-        match self {
-            Format::Raw => "raw",
-            Format::Base64 => "base64",
-        }
-    }
+spelled! {
+    /// Compression of the binary arrays. VTK and ParaView read all four; meshio reads all but
+    /// LZ4.
+    Compression { None = "none", Zlib = "zlib", Lz4 = "lz4", Lzma = "lzma" }
 }
 
-impl std::str::FromStr for Format {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "raw" => Ok(Format::Raw),
-            "base64" => Ok(Format::Base64),
-            o => Err(format!("expected raw or base64, got '{o}'")),
-        }
+spelled! {
+    /// Where the binary arrays go.
+    Format {
+        /// Raw bytes appended after the XML header (VTK's `appended` + `raw`).
+        Raw = "raw",
+        /// Base64 inside each `DataArray` (vtkio's writer; valid XML, a third larger).
+        Base64 = "base64",
     }
 }
 
@@ -342,7 +309,7 @@ pub fn read_cell_array(path: &Path, name: &str) -> Result<CellArray, IoError> {
             return Err(at("WholeExtent needs 6 numbers and Spacing 3".into()));
         }
         let dims = [0, 1, 2].map(|a| (ext[2 * a + 1] - ext[2 * a]).max(0.0) as usize);
-        let (comps, data) = f.array("CellData", name).map_err(|e| at(e.replace(" in CellData", "")))?;
+        let (comps, data) = f.array("CellData", name).map_err(at)?;
         (dims, [spacing[0], spacing[1], spacing[2]], comps, data)
     } else {
         let DataSet::ImageData { extent, spacing, pieces, .. } = import(path)? else {
@@ -425,6 +392,19 @@ mod tests {
             }
         }
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// One spelling per option: `name()` parses back, and a wrong one lists them all.
+    #[test]
+    fn options_parse_their_names() {
+        for e in encodings() {
+            assert_eq!(e.precision.name().parse::<Precision>(), Ok(e.precision));
+            assert_eq!(e.compression.name().parse::<Compression>(), Ok(e.compression));
+            assert_eq!(e.format.name().parse::<Format>(), Ok(e.format));
+        }
+        assert_eq!("f16".parse::<Precision>(), Err("expected f32 or f64, got 'f16'".to_string()));
+        assert_eq!("gz".parse::<Compression>(), Err("expected none, zlib, lz4 or lzma, got 'gz'".to_string()));
+        assert_eq!("xml".parse::<Format>(), Err("expected raw or base64, got 'xml'".to_string()));
     }
 
     /// A cut or damaged raw file is an error naming the file, never a panic or short data.

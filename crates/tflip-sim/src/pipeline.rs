@@ -115,7 +115,7 @@ pub struct StageTiming {
 
 /// Per-step numbers (one CSV row: `tflip-io::csv` writes the fields in this order, named
 /// as serde names them).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct StepMetrics {
     pub step: u64,
     #[serde(rename = "time_s")]
