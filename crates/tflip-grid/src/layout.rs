@@ -207,9 +207,10 @@ impl Lattice {
 /// hot path.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AxisWeights {
-    pub idx: [usize; 2],
-    pub w: [f64; 2],
-    pub inv: f64,
+    // Private: the trilinear kernel relies on `idx[0] ≤ idx[1]`, which only `of` guarantees.
+    idx: [usize; 2],
+    w: [f64; 2],
+    inv: f64,
 }
 
 impl AxisWeights {
@@ -217,6 +218,10 @@ impl AxisWeights {
     #[inline(always)]
     fn of(s: f64, i0: i64, last: i64) -> Self {
         let f = s - i0 as f64;
+        if i0 >= 0 && i0 < last {
+            // Both samples inside (the common case): what the general rule below gives.
+            return AxisWeights { idx: [i0 as usize, i0 as usize + 1], w: [1.0 - f, f], inv: 1.0 };
+        }
         let inside = |i: i64| i >= 0 && i <= last;
         let (in0, in1) = (inside(i0), inside(i0 + 1));
         let w = [if in0 { 1.0 - f } else { 0.0 }, if in1 { f } else { 0.0 }];
@@ -242,7 +247,7 @@ pub fn floor_i64(s: f64) -> i64 {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointStencil {
     /// `axes[d][half as usize]`.
-    pub axes: [[AxisWeights; 2]; 3],
+    axes: [[AxisWeights; 2]; 3],
 }
 
 impl PointStencil {
@@ -277,18 +282,14 @@ impl PointStencil {
     }
     /// Visit the 8 surrounding samples of `l` with their weights (zero outside).
     #[inline(always)]
-    pub fn for_each(&self, l: &Lattice, mut f: impl FnMut(usize, f64)) {
-        let [ax, ay, az] = self.on(l);
-        let (sx, sxy) = (l.shape[0], l.plane());
-        for kz in 0..2 {
-            for ky in 0..2 {
-                let wyz = ay.w[ky] * az.w[kz];
-                let row = ay.idx[ky] * sx + az.idx[kz] * sxy;
-                for kx in 0..2 {
-                    f(row + ax.idx[kx], ax.w[kx] * wyz);
-                }
-            }
-        }
+    pub fn for_each(&self, l: &Lattice, f: impl FnMut(usize, f64)) {
+        visit(self.on(l), l.shape[0], l.plane(), f)
+    }
+    /// [`Self::for_each`] with the lattice's offsets known at compile time (see
+    /// [`Self::interpolate_on`]).
+    #[inline(always)]
+    pub fn for_each_on<const HX: usize, const HY: usize, const HZ: usize>(&self, sx: usize, sxy: usize, f: impl FnMut(usize, f64)) {
+        visit([&self.axes[0][HX], &self.axes[1][HY], &self.axes[2][HZ]], sx, sxy, f)
     }
     /// `1 / weight_sum` with the interior value exactly 1 (0 where no sample has weight).
     #[inline(always)]
@@ -296,23 +297,86 @@ impl PointStencil {
         let [ax, ay, az] = self.on(l);
         ax.inv * ay.inv * az.inv
     }
-    /// The four row starts (y, z corners) of the 2×2×2 block on `l`, and the per-axis weights.
+    /// [`Self::inv_weight_sum`] on the cell-centre lattice (offset ½ on every axis).
     #[inline(always)]
-    fn block(&self, l: &Lattice) -> ([usize; 4], [&AxisWeights; 3]) {
-        let w = self.on(l);
-        let (sx, sxy) = (l.shape[0], l.plane());
-        let (y, z) = (&w[1].idx, &w[2].idx);
-        ([y[0] * sx + z[0] * sxy, y[1] * sx + z[0] * sxy, y[0] * sx + z[1] * sxy, y[1] * sx + z[1] * sxy], w)
+    pub fn inv_weight_sum_cells(&self) -> f64 {
+        self.axes[0][1].inv * self.axes[1][1].inv * self.axes[2][1].inv
     }
     /// Trilinear interpolation of `values` (stored on `l`), normalized by the weight inside
     /// the lattice; 0 where no sample has weight.
     #[inline(always)]
     pub fn interpolate(&self, l: &Lattice, values: &[f64]) -> f64 {
-        let (r, [ax, ay, az]) = self.block(l);
-        let row = |r: usize| ax.w[0] * values[r + ax.idx[0]] + ax.w[1] * values[r + ax.idx[1]];
-        let s = az.w[0] * (ay.w[0] * row(r[0]) + ay.w[1] * row(r[1])) + az.w[1] * (ay.w[0] * row(r[2]) + ay.w[1] * row(r[3]));
-        s * (ax.inv * ay.inv * az.inv)
+        trilinear(self.on(l), LatticeValues::new(l, values))
     }
+    /// [`Self::interpolate`] on a lattice whose offsets (`H = 1` for ½ along that axis) are
+    /// known at compile time: the velocity sampler's lattices, where choosing the weights per
+    /// call was a fifth of the work. Same arithmetic, same bits.
+    #[inline(always)]
+    pub fn interpolate_on<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> f64 {
+        trilinear([&self.axes[0][HX], &self.axes[1][HY], &self.axes[2][HZ]], v)
+    }
+}
+
+/// The samples of one lattice with its shape (checked to match), for the interpolation
+/// kernel.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LatticeValues<'a> {
+    shape: [usize; 3],
+    /// Samples per z-plane.
+    plane: usize,
+    values: &'a [f64],
+}
+
+impl<'a> LatticeValues<'a> {
+    #[inline(always)]
+    pub fn new(l: &Lattice, values: &'a [f64]) -> Self {
+        let [a, b, c] = l.shape;
+        assert!(
+            a.checked_mul(b).and_then(|ab| ab.checked_mul(c)) == Some(values.len()),
+            "{} values on a {a}×{b}×{c} lattice",
+            values.len()
+        );
+        LatticeValues { shape: l.shape, plane: a * b, values }
+    }
+}
+
+/// The 8 samples of the 2×2×2 block at the per-axis weights `w` (rows of `sx`, planes of
+/// `sxy` samples), z slowest, with their weights.
+#[inline(always)]
+fn visit([ax, ay, az]: [&AxisWeights; 3], sx: usize, sxy: usize, mut f: impl FnMut(usize, f64)) {
+    for kz in 0..2 {
+        for ky in 0..2 {
+            let wyz = ay.w[ky] * az.w[kz];
+            let row = ay.idx[ky] * sx + az.idx[kz] * sxy;
+            for kx in 0..2 {
+                f(row + ax.idx[kx], ax.w[kx] * wyz);
+            }
+        }
+    }
+}
+
+/// The one trilinear interpolation: the 2×2×2 block of `v` at the per-axis weights `w`,
+/// normalized by the weight inside the lattice.
+///
+/// The block is addressed as its first sample plus the step to the second one along each
+/// axis (0 where both indices were clamped to one sample), and read after one bounds check
+/// per axis on its last sample: this is the particle stages' innermost loop, where eight
+/// checked loads and their index sums were a third of the instructions.
+#[inline(always)]
+fn trilinear([ax, ay, az]: [&AxisWeights; 3], v: LatticeValues) -> f64 {
+    let [nx, ny, nz] = v.shape;
+    assert!(ax.idx[1] < nx && ay.idx[1] < ny && az.idx[1] < nz, "trilinear: a block outside a {nx}×{ny}×{nz} lattice");
+    let (sx, sxy) = (nx, v.plane);
+    let base = ax.idx[0] + ay.idx[0] * sx + az.idx[0] * sxy;
+    let (dx, dy, dz) = (ax.idx[1] - ax.idx[0], (ay.idx[1] - ay.idx[0]) * sx, (az.idx[1] - az.idx[0]) * sxy);
+    // SAFETY: `idx[0] ≤ idx[1] < n` on every axis (`AxisWeights::of` builds only such pairs;
+    // the bounds were checked above), so every index below is at most
+    // `(nx − 1) + (ny − 1) nx + (nz − 1) nx ny < nx ny nz`, the length (`LatticeValues::new`).
+    let at = |i: usize| unsafe { *v.values.get_unchecked(i) };
+    let row = |r: usize| ax.w[0] * at(r) + ax.w[1] * at(r + dx);
+    let s =
+        az.w[0] * (ay.w[0] * row(base) + ay.w[1] * row(base + dy)) + az.w[1] * (ay.w[0] * row(base + dz) + ay.w[1] * row(base + dy + dz));
+    s * (ax.inv * ay.inv * az.inv)
 }
 
 /// Where a velocity component is stored: a lattice, the component it holds, and its array
@@ -466,6 +530,63 @@ mod tests {
         assert_eq!(l.position_of([1, 2, 3]), [0.5, 1.25, 1.75]);
         for idx in [0, 7, l.len() - 1] {
             assert_eq!(l.index(l.cell_of(idx)), Some(idx));
+        }
+    }
+
+    /// The per-axis weights, at coordinates inside, on and past both ends of a lattice,
+    /// are the clipped linear rule (weight of a sample outside 0, the rest renormalized):
+    /// the interior shortcut of `AxisWeights::of` gives what the rule gives.
+    #[test]
+    fn axis_weights_follow_the_clipped_rule_everywhere() {
+        for last in [0i64, 1, 4] {
+            for k in -30..=(10 * last + 30) {
+                let s = k as f64 * 0.1 + 0.03 * (k % 3) as f64;
+                let i0 = s.floor() as i64;
+                let f = s - i0 as f64;
+                let inside = |i: i64| (0..=last).contains(&i);
+                let w = [if inside(i0) { 1.0 - f } else { 0.0 }, if inside(i0 + 1) { f } else { 0.0 }];
+                let inv = if w[0] + w[1] > 0.0 { 1.0 / (w[0] + w[1]) } else { 0.0 };
+                let a = AxisWeights::of(s, floor_i64(s), last);
+                assert_eq!(a.w, w, "s = {s}, last = {last}");
+                assert!((a.inv - inv).abs() <= 1e-15 * inv, "s = {s}, last = {last}: {} vs {inv}", a.inv);
+                assert_eq!(a.idx, [i0.clamp(0, last) as usize, (i0 + 1).clamp(0, last) as usize]);
+            }
+        }
+    }
+
+    /// The trilinear kernel (one bounds check, unchecked loads, the offsets as constants)
+    /// equals the weighted sum over the eight samples `for_each` visits, normalized, on every
+    /// lattice at points inside, on the walls and outside the grid.
+    #[test]
+    fn trilinear_kernel_is_the_weighted_sum_of_its_samples() {
+        let d = GridDims::new([5, 4, 3], 0.3);
+        let mut x = [0.0; 3];
+        for l in velocity_components(&d, Layout::FacesEdgesCorners).iter().map(|c| c.lattice).chain([Lattice::cells(&d)]) {
+            let vals: Vec<f64> = (0..l.len()).map(|i| ((i * 7919) % 101) as f64 * 0.01 - 0.4).collect();
+            for k in 0..400 {
+                for (a, v) in x.iter_mut().enumerate() {
+                    *v = ((k * (3 + 2 * a) + 5 * a) % 41) as f64 * 0.05 - 0.2; // −0.2 … 1.8 m
+                }
+                let st = PointStencil::new(&d, x);
+                let mut sum = 0.0;
+                st.for_each(&l, |i, w| sum += w * vals[i]);
+                let expect = sum * st.inv_weight_sum(&l);
+                let got = st.interpolate(&l, &vals);
+                assert!((got - expect).abs() <= 1e-14, "{l:?} at {x:?}: {got} vs {expect}");
+                let h = l.half.map(usize::from);
+                let lv = LatticeValues::new(&l, &vals);
+                let on = match h {
+                    [0, 1, 1] => st.interpolate_on::<0, 1, 1>(lv),
+                    [1, 0, 1] => st.interpolate_on::<1, 0, 1>(lv),
+                    [1, 1, 0] => st.interpolate_on::<1, 1, 0>(lv),
+                    [1, 0, 0] => st.interpolate_on::<1, 0, 0>(lv),
+                    [0, 1, 0] => st.interpolate_on::<0, 1, 0>(lv),
+                    [0, 0, 1] => st.interpolate_on::<0, 0, 1>(lv),
+                    [0, 0, 0] => st.interpolate_on::<0, 0, 0>(lv),
+                    _ => st.interpolate_on::<1, 1, 1>(lv),
+                };
+                assert_eq!(on.to_bits(), got.to_bits(), "{l:?} at {x:?}");
+            }
         }
     }
 

@@ -108,13 +108,14 @@ impl Deflection {
             return [0.0; 3];
         }
         let mut m = [0.0; 6];
-        st.for_each(&self.lattice, |i, w| {
+        let (sx, sxy) = (self.lattice.shape[0], self.lattice.plane());
+        st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
             let t = &self.t_minus_i[i];
             for k in 0..6 {
                 m[k] += w * t[k];
             }
         });
-        let inv = st.inv_weight_sum(&self.lattice);
+        let inv = st.inv_weight_sum_cells();
         for v in m.iter_mut() {
             *v *= inv;
         }

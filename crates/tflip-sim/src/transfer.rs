@@ -22,7 +22,7 @@
 //! particle order alone — the same bits for any thread count, and no atomics.
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
-use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, Layout};
+use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
 use tflip_grid::{Axis, GridDims, PointStencil, StaggeredVelocity};
 
 /// One accumulation lattice of P2G: the lattice and up to two of the components it stores
@@ -116,44 +116,83 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
     out
 }
 
+/// One stored array a [`VelocitySampler`] reads.
+#[derive(Clone, Copy, Default)]
+struct Part<'a>(LatticeValues<'a>);
+
+impl Part<'_> {
+    /// The interpolation at `st` on a lattice with offsets `(HX, HY, HZ)`.
+    #[inline(always)]
+    fn at<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &PointStencil) -> f64 {
+        st.interpolate_on::<HX, HY, HZ>(self.0)
+    }
+}
+
 /// Samples a staggered velocity (any layout) at points, one [`PointStencil`] per point shared
-/// by all lattices.
+/// by all lattices. Each lattice's offsets are fixed by its kind (faces normal to `a`: ½ off
+/// `a`; edges along `a`: ½ on `a`; corners: none), so the kernel names them at compile time.
 pub struct VelocitySampler<'a> {
     dims: GridDims,
-    /// Per velocity component: the lattices (1, 3 with edges, 4 with corners) and their arrays.
-    parts: [Vec<(Lattice, &'a [f64])>; 3],
-    /// `1 / parts per component` (1, ⅓ or ¼).
-    inv_parts: f64,
+    layout: Layout,
+    /// Faces normal to x, y, z.
+    faces: [Part<'a>; 3],
+    /// Edges in storage order: along x (components y, z), along y (x, z), along z (x, y).
+    edges: [Part<'a>; 6],
+    /// Corners, components x, y, z.
+    corners: [Part<'a>; 3],
 }
 
 impl<'a> VelocitySampler<'a> {
     pub fn new(vel: &'a StaggeredVelocity) -> Self {
         let dims = vel.faces.dims;
-        let mut parts: [Vec<(Lattice, &'a [f64])>; 3] = Default::default();
-        for c in velocity_components(&dims, vel.layout()) {
-            parts[c.comp.index()].push((c.lattice, vel.component(c.storage)));
+        let layout = vel.layout();
+        let mut s = VelocitySampler { dims, layout, faces: Default::default(), edges: Default::default(), corners: Default::default() };
+        for c in velocity_components(&dims, layout) {
+            let part = Part(LatticeValues::new(&c.lattice, vel.component(c.storage)));
+            match c.storage {
+                Storage::Face(a) => s.faces[a.index()] = part,
+                Storage::Edge { along, slot } => s.edges[2 * along.index() + slot] = part,
+                Storage::Corner(a) => s.corners[a.index()] = part,
+            }
+            // The offsets the kernel assumes for this kind of point.
+            let expect = match c.storage {
+                Storage::Face(a) => [0, 1, 2].map(|d| d != a.index()),
+                Storage::Edge { along, .. } => [0, 1, 2].map(|d| d == along.index()),
+                Storage::Corner(_) => [false; 3],
+            };
+            assert_eq!(c.lattice.half, expect, "velocity sampler: lattice offsets of {:?}", c.storage);
         }
-        let inv_parts = 1.0 / parts[0].len() as f64;
-        VelocitySampler { dims, parts, inv_parts }
+        s
     }
     pub fn dims(&self) -> &GridDims {
         &self.dims
     }
-    /// Velocity at the point of `st` (m/s).
-    #[inline]
+    /// Velocity at the point of `st` (m/s): per component the face interpolation, or the mean
+    /// of the face, the two edge and (27-point) the corner interpolations, summed in that
+    /// order.
+    #[inline(always)]
     pub fn at(&self, st: &PointStencil) -> [f64; 3] {
-        let mut u = [0.0; 3];
-        for (a, parts) in self.parts.iter().enumerate() {
-            let mut s = st.interpolate(&parts[0].0, parts[0].1);
-            if parts.len() > 1 {
-                for (l, v) in &parts[1..] {
-                    s += st.interpolate(l, v);
-                }
-                s *= self.inv_parts; // the mean (a multiply: a division here was the loop's longest latency)
-            }
-            u[a] = s;
+        let [fx, fy, fz] = &self.faces;
+        let u = [fx.at::<0, 1, 1>(st), fy.at::<1, 0, 1>(st), fz.at::<1, 1, 0>(st)];
+        if self.layout == Layout::Faces {
+            return u;
         }
-        u
+        let e = &self.edges;
+        let mut s = [
+            u[0] + e[2].at::<0, 1, 0>(st) + e[4].at::<0, 0, 1>(st),
+            u[1] + e[0].at::<1, 0, 0>(st) + e[5].at::<0, 0, 1>(st),
+            u[2] + e[1].at::<1, 0, 0>(st) + e[3].at::<0, 1, 0>(st),
+        ];
+        // The mean is a multiply: a division here was the loop's longest latency.
+        let inv = if self.layout == Layout::FacesEdgesCorners {
+            for (a, c) in self.corners.iter().enumerate() {
+                s[a] += c.at::<0, 0, 0>(st);
+            }
+            0.25
+        } else {
+            1.0 / 3.0
+        };
+        s.map(|v| v * inv)
     }
 }
 
