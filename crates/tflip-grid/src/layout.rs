@@ -309,8 +309,9 @@ impl PointStencil {
         trilinear(self.on(l), LatticeValues::new(l, values))
     }
     /// [`Self::interpolate`] on a lattice whose offsets (`H = 1` for ½ along that axis) are
-    /// known at compile time: the velocity sampler's lattices, where choosing the weights per
-    /// call was a fifth of the work. Same arithmetic, same bits.
+    /// known at compile time (the velocity sampler's lattices): the per-axis weights are
+    /// picked without reading the lattice (1.4 % of the advection's instructions). Same
+    /// arithmetic, same bits.
     #[inline(always)]
     pub fn interpolate_on<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> f64 {
         trilinear([&self.axes[0][HX], &self.axes[1][HY], &self.axes[2][HZ]], v)
