@@ -12,13 +12,19 @@ fn order(method: Method, t: &Tensor, mehrstellen: bool) -> f64 {
     order
 }
 
+/// For T = I: order 2 with the plain right-hand side, 4 with the compact (Mehrstellen) one.
+fn second_order_plain_fourth_compact(method: Method) {
+    let id = Tensor::IDENTITY;
+    let plain = order(method, &id, false);
+    assert!((plain - 2.0).abs() < 0.1, "{method} plain order {plain}");
+    let compact = order(method, &id, true);
+    assert!((compact - 4.0).abs() < 0.2, "{method} compact (Mehrstellen) order {compact}");
+}
+
 #[test]
 fn nineteen_point_stencil_is_second_order_and_fourth_with_mehrstellen() {
     let id = Tensor::IDENTITY;
-    let plain = order(Method::FaceEdge, &id, false);
-    assert!((plain - 2.0).abs() < 0.1, "19-point plain order {plain}");
-    let mehr = order(Method::FaceEdge, &id, true);
-    assert!((mehr - 4.0).abs() < 0.2, "19-point Mehrstellen order {mehr}");
+    second_order_plain_fourth_compact(Method::FaceEdge);
     let seven = order(Method::Isotropic, &id, false);
     assert!((seven - 2.0).abs() < 0.1, "7-point order {seven}");
 }
@@ -40,11 +46,7 @@ fn consistent_methods_are_second_order_for_rotated_tensors() {
 /// errors, so whether the corners help on rotated linear tensors is read off the run.
 #[test]
 fn twenty_seven_point_method_orders() {
-    let id = Tensor::IDENTITY;
-    let plain = order(Method::FaceEdgeCorner, &id, false);
-    assert!((plain - 2.0).abs() < 0.1, "27-point plain order {plain}");
-    let compact = order(Method::FaceEdgeCorner, &id, true);
-    assert!((compact - 4.0).abs() < 0.2, "27-point compact order {compact}");
+    second_order_plain_fourth_compact(Method::FaceEdgeCorner);
     let r = std::f64::consts::FRAC_1_SQRT_2;
     for t in [common::eig([1.0, 0.3, 0.1], [r, r, 0.0], [0.0, 0.0, 1.0]), common::eig([1.0, 0.01, 0.01], [r, r, 0.0], [0.0, 0.0, 1.0])] {
         let o27 = order(Method::FaceEdgeCorner, &t, false);

@@ -24,7 +24,7 @@
 //! [`crate::ComponentStatus`]. See docs/deviations.md (D4).
 use crate::linform::LinForm;
 use crate::method::{Method, TangentialAverage};
-use crate::point::{CellView, Point};
+use crate::point::{corner_pairs, CellView, Point};
 use tflip_grid::{offset, Axis, Cell};
 
 /// `w (q(plus) − q(minus))` for adjacent cells, or nothing if either is solid.
@@ -99,11 +99,9 @@ pub fn raw_gradient_each(method: Method, ctx: &impl CellView, point: &Point, d: 
             // it, the mean over the pairs without a solid cell (the edge rule, one
             // dimension up).
             let (cells, _) = point.incident();
-            let bit = 1 << d.index();
-            let pairs = || (0..8).filter(move |n| n & bit == 0).map(|n| (cells[n | bit], cells[n]));
-            let n = pairs().filter(|(p, m)| !ctx.solid(*p) && !ctx.solid(*m)).count();
+            let n = corner_pairs(&cells, d).filter(|(p, m)| !ctx.solid(*p) && !ctx.solid(*m)).count();
             if n > 0 {
-                for (p, m) in pairs() {
+                for (p, m) in corner_pairs(&cells, d) {
                     diff(emit, ctx, p, m, 1.0 / (n as f64 * h));
                 }
             }

@@ -131,6 +131,13 @@ impl CellView for BlockView {
     }
 }
 
+/// The four pairs `(upper, lower)` of a corner's incident cells (in [`Point::incident`]'s
+/// order) across the corner along `d`: the corner gradient's differences and its Neumann rule.
+pub fn corner_pairs(cells: &[Cell; 8], d: Axis) -> impl Iterator<Item = (Cell, Cell)> + '_ {
+    let bit = 1 << d.index();
+    (0..8).filter(move |n| n & bit == 0).map(move |n| (cells[n | bit], cells[n]))
+}
+
 impl Point {
     /// The point of the stored sample at lattice coordinates `at` of the component stored
     /// as `s` ([`tflip_grid::layout::velocity_components`]).
@@ -228,10 +235,7 @@ impl Point {
             }
             // The same rule one dimension up: every one of the four pairs across the corner
             // along `comp` has a solid cell.
-            Point::Corner { .. } => {
-                let bit = 1 << comp.index();
-                (0..8).filter(|n| n & bit == 0).all(|n| ctx.solid(cells[n]) || ctx.solid(cells[n | bit]))
-            }
+            Point::Corner { .. } => corner_pairs(&cells, comp).all(|(p, m)| ctx.solid(p) || ctx.solid(m)),
         };
         if neumann {
             ComponentStatus::Neumann
