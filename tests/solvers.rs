@@ -200,3 +200,43 @@ fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
     };
     assert_eq!(run(1), run(2));
 }
+
+/// The multigrid property: PCG + AMG needs nearly the same number of iterations as the grid
+/// is refined (8× the unknowns per doubling), on the isotropic Poisson matrix and on
+/// strongly anisotropic ones (a planar field with λ = 1e-3 and 1e-5 across the layers, a
+/// rotated linear field). IC(0) on the same systems needs at least 1.8× more iterations at
+/// 48³ than at 12³ (it must: the sizes are then large enough to tell the two apart; it runs
+/// only that far, a cap of 1.8× its 12³ count).
+#[test]
+fn amg_iterations_stay_nearly_flat_as_the_grid_is_refined() {
+    let planar = |l: f64| common::eig([1.0, 1.0, l], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    let linear = common::eig([1.0, 0.01, 0.01], [s, s, 0.0], [-s, s, 0.0]);
+    let cases: [(&str, Method, tflip::grid::Tensor); 4] = [
+        ("isotropic", Method::Isotropic, tflip::grid::Tensor::IDENTITY),
+        ("face-edge planar 1e-3", Method::FaceEdge, planar(1e-3)),
+        ("face-edge planar 1e-5", Method::FaceEdge, planar(1e-5)),
+        ("face-edge rotated linear 1e-2", Method::FaceEdge, linear),
+    ];
+    for (name, method, t) in cases {
+        let solve = |n: usize, kind: SolverKind, max_iters: usize| {
+            let dims = GridDims::new([n, n, n], 1.0);
+            let classes = box_classes(dims, n as i64 - 2);
+            let a = assemble(method, &OpContext::new(&classes, &TensorField::uniform(dims, t))).matrix;
+            let b = rhs(a.nrows, 3);
+            let mut x = vec![0.0; a.nrows];
+            kind.build(SolverParams { rel_tol: 1e-10, max_iters }).solve(&a, &b, &mut x).map(|i| i.iterations)
+        };
+        let amg: Vec<usize> =
+            [12, 24, 48].iter().map(|&n| solve(n, SolverKind::PcgAmg, 2000).unwrap_or_else(|e| panic!("{name} {n}³: {e}"))).collect();
+        let ic0_small = solve(12, SolverKind::PcgIc0, 2000).unwrap();
+        let ic0_large = solve(48, SolverKind::PcgIc0, (1.8 * ic0_small as f64) as usize);
+        eprintln!("{name}: PCG+AMG {amg:?}, PCG+IC(0) {ic0_small} at 12³, {ic0_large:?} at 48³");
+        assert!(
+            matches!(ic0_large, Err(SolveError::NoConvergence { .. })),
+            "{name}: IC(0) {ic0_small} → {ic0_large:?} does not grow: the sizes tell nothing"
+        );
+        assert!(amg[2] <= 25, "{name}: {} AMG iterations at 48³ ({amg:?})", amg[2]);
+        assert!(amg[2] as f64 <= 1.5 * amg[0] as f64, "{name}: AMG iterations grow with the grid: {amg:?}");
+    }
+}

@@ -3,42 +3,54 @@
 //!
 //! Setup, per level, from the assembled matrix only (so every method's stencil is
 //! respected):
-//! 1. strength of connection: `i ~ j` when `−a_ij ≥ θ √(a_ii a_jj)` in row `i` or `j`,
-//!    θ = 0.08, plus each point's strongest negative coupling. Couplings across a
+//! 1. strength of connection. On the finest level (the assembled matrix) `i ~ j` when
+//!    `−a_ij ≥ θ √(a_ii a_jj)` in row `i` or `j`, θ = 0.08; couplings across a
 //!    λ = 1e-2 … 1e-5 layer are that much weaker than along it, so aggregates do not cross
-//!    the layer (the coarsening follows the anisotropy instead of a smoother having to).
+//!    the layer (the coarsening follows the anisotropy instead of a smoother having to). On
+//!    the coarse (Galerkin) levels `−a_ij ≥ 0.15 max_k (−a_ik)` (the classical measure):
+//!    with the first measure there, PCG's iterations grew with the grid on the isotropic
+//!    and rotated-linear systems (17, 21, 32 at 12³, 24³, 48³), with every attracting
+//!    coupling strong they grew on the planar ones (18, 71, 82 for λ = 1e-3); the row-max
+//!    measure stays flat on all of them for θ = 0.15–0.2 (0.1 fails the planar, 0.25 the
+//!    rotated-linear ones; `tests/solvers.rs::amg_iterations_stay_nearly_flat_as_the_grid_is_refined`).
 //!    Positive off-diagonals (repelling couplings of the anisotropic stencils, e.g. the
-//!    face + edge z-face weight −0.27 for λ = (1, 1, 0.1)) are never strong. The strongest
-//!    coupling keeps points of the coarse Galerkin operators, whose couplings spread over
-//!    ~30 neighbours, from becoming singleton aggregates;
+//!    face + edge z-face weight −0.27 for λ = (1, 1, 0.1)) are never strong. Each point's
+//!    strongest coupling is kept, so points of the coarse operators, whose couplings spread
+//!    over ~30 neighbours, do not become singleton aggregates;
 //! 2. standard aggregation (three greedy passes in index order: new aggregates of a point
 //!    and its free strong neighbours, leftovers join a neighbouring aggregate, the rest form
 //!    aggregates of their own) — deterministic;
 //! 3. tentative prolongator `T` (1 on a point's aggregate), smoothed by one damped Jacobi
 //!    step with the filtered matrix (strong couplings kept, weak ones lumped into the
 //!    diagonal): `P = (I − ω D_F⁻¹ A_F) T`, `ω = 4/(3 ρ̂)`, `ρ̂` a power-iteration
-//!    estimate of `ρ(D_F⁻¹ A_F)` from a fixed start vector. Filtering keeps `P` on the
+//!    estimate of `ρ(D_F⁻¹ A_F)` (10 steps from a fixed start vector). Filtering keeps `P` on the
 //!    strong graph and the coarse operators sparse (complexity ≈ 1.4 instead of ≈ 3);
 //! 4. Galerkin coarse operator `A_c = Pᵀ A P`;
 //!
 //! until at most 400 unknowns remain (solved by dense LU with partial pivoting) or the
 //! coarsening stalls. Smoother: Chebyshev polynomial of degree 2 in `D⁻¹A` on
 //! `[ρ_G/30, ρ_G]`, `ρ_G` the Gershgorin bound of `ρ(D⁻¹A)` (a power-iteration estimate
-//! can fall short of the spectrum, and the polynomial then amplifies what lies above), the same before and after the coarse correction, so for a symmetric
-//! matrix the cycle is a symmetric operator (usable in PCG).
+//! can fall short of the spectrum, and the polynomial then amplifies what lies above), the
+//! same before and after the coarse correction, so for a symmetric matrix the cycle is a
+//! symmetric operator (usable in PCG).
 //!
 //! Every product is row-parallel with each row summed in a fixed order, and the setup is
 //! serial where it is greedy: the preconditioner is bitwise the same for any thread count.
+//! The cycle works in vectors allocated once with the hierarchy, and fuses each product with
+//! the update that follows it (`x + P x_c`, `b − A x`, `r − A d`).
 use crate::csr::{CsrMatrix, Operator};
 use crate::error::SolveError;
 use rayon::prelude::*;
+use std::borrow::Cow;
 
-/// Strength-of-connection threshold.
+/// Strength of connection on the finest level (the assembled matrix): `−a_ij ≥ θ √(a_ii a_jj)`.
 pub const THETA: f64 = 0.08;
+/// Strength of connection on the coarse (Galerkin) levels: `−a_ij ≥ θ max_k (−a_ik)`.
+pub const THETA_COARSE: f64 = 0.15;
 /// Largest system solved directly at the coarsest level.
 pub const MAX_COARSE: usize = 400;
 const MAX_LEVELS: usize = 16;
-const POWER_ITERATIONS: usize = 15;
+const POWER_ITERATIONS: usize = 10;
 const CHEBYSHEV_DEGREE: usize = 2;
 
 struct Level {
@@ -119,148 +131,213 @@ impl DenseLu {
     }
 }
 
-/// A smoothed-aggregation hierarchy of one matrix.
+/// A smoothed-aggregation hierarchy of one matrix, with the cycle's work vectors.
 pub struct Amg {
     levels: Vec<Level>,
     coarse_a: CsrMatrix,
     coarse: DenseLu,
+    work: Vec<Work>,
 }
 
-/// Row-parallel sparse product `A B`, each row accumulated in a fixed order (so the result
-/// does not depend on how rows are split among threads). Rows go in 16 fixed blocks, each
-/// with one scratch accumulator.
+/// One level's vectors for the cycle: its residual, the smoother's direction, and the next
+/// coarser level's right-hand side and solution.
+struct Work {
+    res: Vec<f64>,
+    d: Vec<f64>,
+    bc: Vec<f64>,
+    xc: Vec<f64>,
+}
+
+/// Sparse product `A B`, each row accumulated in a fixed order (so the result does not
+/// depend on how rows are split among threads).
 pub fn spgemm(a: &CsrMatrix, b: &CsrMatrix) -> CsrMatrix {
     assert_eq!(a.ncols, b.nrows);
-    let rows = a.nrows.div_ceil(16).max(1);
-    let blocks: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = (0..a.nrows.div_ceil(rows))
-        .into_par_iter()
-        .map(|blk| {
-            let (mut marker, mut acc) = (vec![usize::MAX; b.ncols], vec![0.0; b.ncols]);
-            let (mut len, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-            let mut touched: Vec<usize> = Vec::new();
-            for i in blk * rows..((blk + 1) * rows).min(a.nrows) {
-                touched.clear();
-                let (ac, av) = a.row(i);
-                for (k, x) in ac.iter().zip(av) {
-                    let (bc, bv) = b.row(*k);
-                    for (j, y) in bc.iter().zip(bv) {
-                        if marker[*j] != i {
-                            marker[*j] = i;
-                            acc[*j] = 0.0;
-                            touched.push(*j);
-                        }
-                        acc[*j] += x * y;
-                    }
+    // Scratch accumulators per rayon job; a row marks the columns it touches with its own
+    // index, so nothing an earlier row left behind is read.
+    let init = || (vec![usize::MAX; b.ncols], vec![0.0; b.ncols], Vec::new());
+    // Row i of A B has at most Σ_k |row k of B| entries over the k of row i of A.
+    let bound = |rows: std::ops::Range<usize>| {
+        a.col_idx[a.row_ptr[rows.start]..a.row_ptr[rows.end]].iter().map(|&k| b.row_ptr[k + 1] - b.row_ptr[k]).sum()
+    };
+    CsrMatrix::par_build(a.nrows, b.ncols, bound, init, |(marker, acc, touched): &mut (Vec<usize>, Vec<f64>, Vec<usize>), i, cols, vals| {
+        touched.clear();
+        let (ac, av) = a.row(i);
+        for (k, x) in ac.iter().zip(av) {
+            let (bc, bv) = b.row(*k);
+            for (j, y) in bc.iter().zip(bv) {
+                if marker[*j] != i {
+                    marker[*j] = i;
+                    acc[*j] = 0.0;
+                    touched.push(*j);
                 }
-                touched.sort_unstable();
-                len.push(touched.len());
-                for &j in &touched {
-                    cols.push(j);
-                    vals.push(acc[j]);
-                }
+                acc[*j] += x * y;
             }
-            (len, cols, vals)
-        })
-        .collect();
-    let mut row_ptr = Vec::with_capacity(a.nrows + 1);
-    row_ptr.push(0);
-    let nnz: usize = blocks.iter().map(|b| b.1.len()).sum();
-    let (mut col_idx, mut vals) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
-    for (len, c, v) in blocks {
-        for l in len {
-            row_ptr.push(row_ptr.last().unwrap() + l);
         }
-        col_idx.extend(c);
-        vals.extend(v);
-    }
-    CsrMatrix { nrows: a.nrows, ncols: b.ncols, row_ptr, col_idx, vals }
+        touched.sort_unstable();
+        for &j in touched.iter() {
+            cols.push(j);
+            vals.push(acc[j]);
+        }
+    })
 }
 
-/// The symmetrized strong-neighbour lists of `a`: `j` is a strong neighbour of `i` when
-/// `−a_ij ≥ θ √(a_ii a_jj)` (only attracting, i.e. negative, couplings: a positive
-/// off-diagonal is a repelling coupling that constant interpolation must not bridge), and
-/// each point's strongest negative coupling always counts, so no point with a negative
-/// coupling is left without a strong neighbour.
-fn strength(a: &CsrMatrix, diag: &[f64], theta: f64) -> Vec<Vec<u32>> {
+/// When a coupling is strong (only attracting, i.e. negative, couplings ever are: a
+/// positive off-diagonal is a repelling coupling that constant interpolation must not
+/// bridge).
+#[derive(Clone, Copy, Debug)]
+enum Strength {
+    /// `−a_ij ≥ θ √(a_ii a_jj)` (Vaněk, Mandel & Brezina 1996).
+    Scaled(f64),
+    /// `−a_ij ≥ θ max_k≠i (−a_ik)` (the classical, Ruge–Stüben measure).
+    RowMax(f64),
+}
+
+/// The symmetrized strong-connection graph of `a` (a pattern: row `i` lists the strong
+/// neighbours of `i`, sorted; the values are unused); each point's strongest negative
+/// coupling always counts, so no point with a negative coupling is left without a strong
+/// neighbour.
+fn strength(a: &CsrMatrix, diag: &[f64], criterion: Strength) -> CsrMatrix {
     let n = a.nrows;
-    let rows: Vec<Vec<u32>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
+    let within_a = |rows: std::ops::Range<usize>| a.row_ptr[rows.end] - a.row_ptr[rows.start];
+    let one_sided = CsrMatrix::par_build(
+        n,
+        n,
+        within_a,
+        || (),
+        |_, i, cols, vals| {
             let (c, v) = a.row(i);
+            let off = || c.iter().zip(v).filter(|(j, x)| **j != i && **x < 0.0);
+            let start = cols.len();
+            let max = match criterion {
+                Strength::RowMax(_) => off().map(|(_, x)| -x).fold(0.0, f64::max),
+                Strength::Scaled(_) => 0.0,
+            };
+            for (j, x) in off() {
+                let strong = match criterion {
+                    // Squared: no root or division per entry.
+                    Strength::Scaled(theta) => x * x >= theta * theta * (diag[i] * diag[*j]).abs(),
+                    Strength::RowMax(theta) => -x >= theta * max,
+                };
+                if strong {
+                    cols.push(*j);
+                    vals.push(1.0);
+                }
+            }
+            if cols.len() > start {
+                return;
+            }
+            // None strong: the strongest negative coupling, −a_ij / √(a_ii a_jj) largest.
             let rel = |j: usize, x: f64| -x / (diag[i] * diag[j]).abs().sqrt();
-            let mut s: Vec<u32> = Vec::new();
-            let mut best: Option<(f64, usize)> = None;
-            for (j, x) in c.iter().zip(v) {
-                if *j == i || !(*x < 0.0) {
-                    continue;
-                }
+            let best = off().fold(None, |b: Option<(f64, usize)>, (j, x)| {
                 let r = rel(*j, *x);
-                if r >= theta {
-                    s.push(*j as u32);
+                if b.is_none_or(|(br, _)| r > br) {
+                    Some((r, *j))
+                } else {
+                    b
                 }
-                if best.is_none_or(|(b, _)| r > b) {
-                    best = Some((r, *j));
-                }
+            });
+            if let Some((_, j)) = best {
+                cols.push(j);
+                vals.push(1.0);
             }
-            if let (true, Some((_, j))) = (s.is_empty(), best) {
-                s.push(j as u32);
+        },
+    );
+    // Symmetrize: i ~ j if either row says so (the union of two sorted lists).
+    let other = one_sided.transpose();
+    let union = |rows: std::ops::Range<usize>| {
+        let len = |m: &CsrMatrix| m.row_ptr[rows.end] - m.row_ptr[rows.start];
+        len(&one_sided) + len(&other)
+    };
+    CsrMatrix::par_build(
+        n,
+        n,
+        union,
+        || (),
+        |_, i, cols, vals| {
+            let (p, q) = (one_sided.row(i).0, other.row(i).0);
+            let (mut x, mut y) = (0, 0);
+            while x < p.len() || y < q.len() {
+                let j = match (p.get(x), q.get(y)) {
+                    (Some(&u), Some(&w)) => u.min(w),
+                    (Some(&u), None) => u,
+                    (None, Some(&w)) => w,
+                    (None, None) => unreachable!(),
+                };
+                x += usize::from(p.get(x) == Some(&j));
+                y += usize::from(q.get(y) == Some(&j));
+                cols.push(j);
+                vals.push(1.0);
             }
-            s
-        })
-        .collect();
-    // Symmetrize: i ~ j if either row says so.
-    let mut sym: Vec<Vec<u32>> = rows.clone();
-    for (i, r) in rows.iter().enumerate() {
-        for &j in r {
-            sym[j as usize].push(i as u32);
-        }
-    }
-    sym.par_iter_mut().for_each(|s| {
-        s.sort_unstable();
-        s.dedup();
-    });
-    sym
+        },
+    )
 }
 
 /// `a` restricted to the diagonal and the strong couplings; each row's weak couplings are
 /// added to its diagonal (row sums are kept) — unless that would leave the diagonal below
 /// half its value (rows with large positive, i.e. repelling, couplings, as in the face
-/// method's matrices), where the diagonal is kept as it is.
-fn filter(a: &CsrMatrix, strong: &[Vec<u32>]) -> CsrMatrix {
-    let mut rows = Vec::with_capacity(a.nrows);
-    for i in 0..a.nrows {
-        let (c, v) = a.row(i);
-        let mut lumped = 0.0;
-        let mut r: Vec<(usize, f64)> = Vec::with_capacity(strong[i].len() + 1);
-        for (j, x) in c.iter().zip(v) {
-            if *j == i {
-                continue;
+/// method's matrices), where the diagonal is kept as it is. `a`'s diagonal is stored (the
+/// hierarchy checked it is positive).
+fn filter(a: &CsrMatrix, strong: &CsrMatrix) -> CsrMatrix {
+    let within_a = |rows: std::ops::Range<usize>| a.row_ptr[rows.end] - a.row_ptr[rows.start];
+    CsrMatrix::par_build(
+        a.nrows,
+        a.ncols,
+        within_a,
+        || (),
+        |_, i, cols, vals| {
+            let (c, v) = a.row(i);
+            let s = strong.row(i).0;
+            // Whether each off-diagonal entry is strong, by one walk along both sorted lists.
+            let mut k = 0;
+            let mut is_strong = |j: usize| {
+                while k < s.len() && s[k] < j {
+                    k += 1;
+                }
+                k < s.len() && s[k] == j
+            };
+            let mut lumped = 0.0;
+            let mut d = 0.0;
+            for (j, x) in c.iter().zip(v) {
+                if *j == i {
+                    d = *x;
+                } else if !is_strong(*j) {
+                    lumped += x;
+                }
             }
-            if strong[i].binary_search(&(*j as u32)).is_ok() {
-                r.push((*j, *x));
-            } else {
-                lumped += x;
+            let d = if d + lumped >= 0.5 * d { d + lumped } else { d };
+            let mut k = 0;
+            for (j, x) in c.iter().zip(v) {
+                if *j == i {
+                    cols.push(i);
+                    vals.push(d);
+                    continue;
+                }
+                while k < s.len() && s[k] < *j {
+                    k += 1;
+                }
+                if k < s.len() && s[k] == *j {
+                    cols.push(*j);
+                    vals.push(*x);
+                }
             }
-        }
-        let d = a.get(i, i);
-        r.push((i, if d + lumped >= 0.5 * d { d + lumped } else { d }));
-        rows.push(r);
-    }
-    CsrMatrix::from_rows(a.ncols, rows)
+        },
+    )
 }
 
-/// Standard aggregation: the aggregate of every point (all points are aggregated).
-fn aggregate(s: &[Vec<u32>]) -> (Vec<usize>, usize) {
+/// Standard aggregation of the strong graph `s`: the aggregate of every point (all points
+/// are aggregated).
+fn aggregate(s: &CsrMatrix) -> (Vec<usize>, usize) {
     const FREE: usize = usize::MAX;
-    let n = s.len();
+    let n = s.nrows;
+    let nb = |i: usize| s.row(i).0;
     let mut agg = vec![FREE; n];
     let mut next = 0;
     // Pass 1: a point whose strong neighbours are all free seeds an aggregate with them.
     for i in 0..n {
-        if agg[i] == FREE && !s[i].is_empty() && s[i].iter().all(|&j| agg[j as usize] == FREE) {
+        if agg[i] == FREE && !nb(i).is_empty() && nb(i).iter().all(|&j| agg[j] == FREE) {
             agg[i] = next;
-            for &j in &s[i] {
-                agg[j as usize] = next;
+            for &j in nb(i) {
+                agg[j] = next;
             }
             next += 1;
         }
@@ -269,8 +346,8 @@ fn aggregate(s: &[Vec<u32>]) -> (Vec<usize>, usize) {
     let after1 = agg.clone();
     for i in 0..n {
         if agg[i] == FREE {
-            if let Some(&j) = s[i].iter().find(|&&j| after1[j as usize] != FREE) {
-                agg[i] = after1[j as usize];
+            if let Some(&j) = nb(i).iter().find(|&&j| after1[j] != FREE) {
+                agg[i] = after1[j];
             }
         }
     }
@@ -278,9 +355,9 @@ fn aggregate(s: &[Vec<u32>]) -> (Vec<usize>, usize) {
     for i in 0..n {
         if agg[i] == FREE {
             agg[i] = next;
-            for &j in &s[i] {
-                if agg[j as usize] == FREE {
-                    agg[j as usize] = next;
+            for &j in nb(i) {
+                if agg[j] == FREE {
+                    agg[j] = next;
                 }
             }
             next += 1;
@@ -295,6 +372,7 @@ fn spectral_radius(a: &CsrMatrix, inv_diag: &[f64]) -> f64 {
     let mut v: Vec<f64> = (0..n).map(|i| 1.0 + ((i as u64).wrapping_mul(2654435761) % 1000) as f64 / 1000.0).collect();
     let mut w = vec![0.0; n];
     let mut rho = 0.0;
+    let a = Operator::new(a);
     for _ in 0..POWER_ITERATIONS {
         let nv = crate::norm2(&v);
         if nv == 0.0 {
@@ -332,11 +410,13 @@ impl Amg {
     /// Build the hierarchy of `a` (square, positive diagonal).
     pub fn new(a: &CsrMatrix) -> Result<Amg, SolveError> {
         let mut levels = Vec::new();
-        let mut cur = a.clone();
+        // The finest level is read from `a` (its product keeps a compact copy), not cloned.
+        let mut cur = Cow::Borrowed(a);
         while cur.nrows > MAX_COARSE && levels.len() < MAX_LEVELS {
             let inv_diag = inverse_diagonal(&cur)?;
             let diag: Vec<f64> = inv_diag.iter().map(|v| 1.0 / v).collect();
-            let strong = strength(&cur, &diag, THETA);
+            let criterion = if levels.is_empty() { Strength::Scaled(THETA) } else { Strength::RowMax(THETA_COARSE) };
+            let strong = strength(&cur, &diag, criterion);
             let (agg, nc) = aggregate(&strong);
             if nc as f64 > 0.9 * cur.nrows as f64 || nc == 0 {
                 break; // coarsening stalled: this level becomes the coarsest
@@ -369,8 +449,15 @@ impl Amg {
             // can fall short of it (and Chebyshev then amplifies what lies above), so the
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
             let hi = gershgorin(&cur, &inv_diag);
-            levels.push(Level { a: Operator::owned(cur), inv_diag, lo: hi / 30.0, hi, p: Operator::owned(p), r: Operator::owned(r) });
-            cur = coarse;
+            levels.push(Level {
+                a: Operator::owned(cur),
+                inv_diag,
+                lo: hi / 30.0,
+                hi,
+                p: Operator::owned(Cow::Owned(p)),
+                r: Operator::owned(Cow::Owned(r)),
+            });
+            cur = Cow::Owned(coarse);
         }
         // A stalled coarsening leaves more than MAX_COARSE unknowns for the dense LU; beyond
         // 3 × MAX_COARSE (a ~2 GFlop factorization) that is refused rather than run.
@@ -381,7 +468,14 @@ impl Amg {
             )));
         }
         let coarse = DenseLu::new(&cur)?;
-        Ok(Amg { levels, coarse_a: cur, coarse })
+        let work = levels
+            .iter()
+            .map(|l| {
+                let (n, nc) = (l.a.nrows(), l.r.nrows());
+                Work { res: vec![0.0; n], d: vec![0.0; n], bc: vec![0.0; nc], xc: vec![0.0; nc] }
+            })
+            .collect();
+        Ok(Amg { levels, coarse_a: cur.into_owned(), coarse, work })
     }
 
     /// Unknowns per level, finest first (the last is the dense coarsest level).
@@ -390,60 +484,63 @@ impl Amg {
     }
 
     /// `z ≈ A⁻¹ r`: one V(1,1) cycle from zero.
-    pub fn apply(&self, r: &[f64], z: &mut [f64]) {
-        self.cycle(0, r, z);
-    }
-
-    fn cycle(&self, l: usize, b: &[f64], x: &mut [f64]) {
-        let Some(lev) = self.levels.get(l) else {
-            self.coarse.solve(b, x);
-            return;
-        };
-        let n = lev.a.nrows();
-        x.iter_mut().for_each(|v| *v = 0.0);
-        let mut res = b.to_vec();
-        chebyshev(lev, x, &mut res, true);
-        // res = b − A x after the smoother.
-        let mut bc = vec![0.0; lev.r.nrows()];
-        lev.r.mul_vec(&res, &mut bc);
-        let mut xc = vec![0.0; bc.len()];
-        self.cycle(l + 1, &bc, &mut xc);
-        let mut corr = vec![0.0; n];
-        lev.p.mul_vec(&xc, &mut corr);
-        crate::kernels::axpy(1.0, &corr, x);
-        lev.a.mul_vec(x, &mut res);
-        crate::kernels::zip3(&mut res, b, b, |r, b, _| b - r);
-        chebyshev(lev, x, &mut res, false);
+    pub fn apply(&mut self, r: &[f64], z: &mut [f64]) {
+        cycle(&self.levels, &self.coarse, &mut self.work, r, z);
     }
 }
 
+/// The V-cycle on `levels` (finest first) for `A x = b`, from `x = 0`.
+fn cycle(levels: &[Level], coarse: &DenseLu, work: &mut [Work], b: &[f64], x: &mut [f64]) {
+    let (Some(lev), Some((w, coarser))) = (levels.first(), work.split_first_mut()) else {
+        coarse.solve(b, x);
+        return;
+    };
+    w.res.copy_from_slice(b);
+    chebyshev(lev, x, w, true, true);
+    // w.res = b − A x after the smoother; restrict it, solve the coarse problem, correct.
+    lev.r.mul_vec(&w.res, &mut w.bc);
+    cycle(&levels[1..], coarse, coarser, &w.bc, &mut w.xc);
+    lev.p.mul_update(&w.xc, x, |_, x, s| x + s);
+    lev.a.mul_update(x, &mut w.res, |i, _, s| b[i] - s);
+    chebyshev(lev, x, w, false, false);
+}
+
 /// Chebyshev smoothing of `A x = b` (Saad, Alg. 12.1, preconditioned by `D⁻¹`) with
-/// `res = b − A x` on entry; on exit `x` is smoothed and, if `want_residual`, `res` is its
-/// residual.
-fn chebyshev(lev: &Level, x: &mut [f64], res: &mut [f64], want_residual: bool) {
-    let n = x.len();
+/// `w.res = b − A x` on entry (`x` is overwritten when `from_zero`); on exit `x` is smoothed
+/// and, if `want_residual`, `w.res` is its residual.
+fn chebyshev(lev: &Level, x: &mut [f64], w: &mut Work, from_zero: bool, want_residual: bool) {
     let theta = 0.5 * (lev.hi + lev.lo);
     let delta = 0.5 * (lev.hi - lev.lo);
     let sigma = theta / delta;
     let mut rho = 1.0 / sigma;
-    let mut d: Vec<f64> = res.iter().zip(&lev.inv_diag).map(|(r, m)| r * m / theta).collect();
-    let mut ad = vec![0.0; n];
-    let degree = CHEBYSHEV_DEGREE;
-    for k in 0..degree {
-        crate::kernels::axpy(1.0, &d, x);
-        if k + 1 == degree && !want_residual {
+    // The first direction d = D⁻¹ res / θ, then d ← c1 d + c2 D⁻¹ res; each is added to x.
+    let (mut c1, mut c2) = (0.0, 1.0 / theta);
+    for k in 0..CHEBYSHEV_DEGREE {
+        step(&mut w.d, x, &w.res, &lev.inv_diag, c1, c2, from_zero && k == 0);
+        if k + 1 == CHEBYSHEV_DEGREE && !want_residual {
             break;
         }
-        lev.a.mul_vec(&d, &mut ad);
-        crate::kernels::axpy(-1.0, &ad, res);
-        if k + 1 == degree {
-            break;
-        }
+        lev.a.mul_update(&w.d, &mut w.res, |_, r, s| r - s);
         let rho_new = 1.0 / (2.0 * sigma - rho);
-        let (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
-        for i in 0..n {
-            d[i] = c1 * d[i] + c2 * lev.inv_diag[i] * res[i];
-        }
+        (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
         rho = rho_new;
     }
+}
+
+/// `d ← c1 d + c2 m ∘ res` and `x ← x + d` (`x ← d` when `overwrite`), in one pass.
+fn step(d: &mut [f64], x: &mut [f64], res: &[f64], m: &[f64], c1: f64, c2: f64, overwrite: bool) {
+    let f = |d: &mut [f64], x: &mut [f64], res: &[f64], m: &[f64]| {
+        for i in 0..d.len() {
+            d[i] = if c1 == 0.0 { c2 * m[i] * res[i] } else { c1 * d[i] + c2 * m[i] * res[i] };
+            x[i] = if overwrite { d[i] } else { x[i] + d[i] };
+        }
+    };
+    use crate::kernels::{CHUNK, SERIAL_MAX};
+    if d.len() <= SERIAL_MAX {
+        return f(d, x, res, m);
+    }
+    d.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks_mut(CHUNK))
+        .zip(res.par_chunks(CHUNK).zip(m.par_chunks(CHUNK)))
+        .for_each(|((d, x), (res, m))| f(d, x, res, m));
 }

@@ -41,11 +41,12 @@ impl SpmvMatrix {
             vals: a.vals.clone(),
         })
     }
-    /// `y = A x`, as [`CsrMatrix::mul_vec`].
-    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+    /// `y_i ← f(i, y_i, (A x)_i)`, each row summed in [`CsrMatrix::mul_vec`]'s order: the fused
+    /// update has the bits of the product followed by the elementwise `f`.
+    pub fn mul_update(&self, x: &[f64], y: &mut [f64], f: impl Fn(usize, f64, f64) -> f64 + Sync) {
         assert_eq!(x.len(), self.ncols);
         assert_eq!(y.len(), self.nrows);
-        let row = |i: usize, x: &[f64]| {
+        let row = |i: usize| {
             let r = self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize;
             let mut s = 0.0;
             for (cj, vj) in self.col_idx[r.clone()].iter().zip(&self.vals[r]) {
@@ -53,18 +54,25 @@ impl SpmvMatrix {
             }
             s
         };
-        if self.vals.len() <= 8 * crate::kernels::SERIAL_MAX {
-            for (i, yi) in y.iter_mut().enumerate() {
-                *yi = row(i, x);
-            }
-            return;
-        }
-        y.par_chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| {
-            for (k, yi) in yc.iter_mut().enumerate() {
-                *yi = row(blk * SPMV_ROWS + k, x);
-            }
-        });
+        update_rows(self.vals.len(), y, row, f);
     }
+}
+
+/// `y_i ← f(i, y_i, row(i))` over fixed row blocks, in parallel when the matrix has enough
+/// entries to pay for waking the pool (elementwise per row: deterministic).
+fn update_rows(nnz: usize, y: &mut [f64], row: impl Fn(usize) -> f64 + Sync, f: impl Fn(usize, f64, f64) -> f64 + Sync) {
+    if nnz <= 8 * crate::kernels::SERIAL_MAX {
+        for (i, yi) in y.iter_mut().enumerate() {
+            *yi = f(i, *yi, row(i));
+        }
+        return;
+    }
+    y.par_chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| {
+        for (k, yi) in yc.iter_mut().enumerate() {
+            let i = blk * SPMV_ROWS + k;
+            *yi = f(i, *yi, row(i));
+        }
+    });
 }
 
 /// The product of a matrix through [`SpmvMatrix`] when its indices fit, else through the
@@ -78,9 +86,10 @@ impl<'a> Operator<'a> {
     pub fn new(a: &'a CsrMatrix) -> Self {
         SpmvMatrix::new(a).map_or(Operator::Plain(std::borrow::Cow::Borrowed(a)), Operator::Compact)
     }
-    /// The operator of a matrix it then owns (no copy kept when the compact form fits).
-    pub fn owned(a: CsrMatrix) -> Operator<'static> {
-        SpmvMatrix::new(&a).map_or(Operator::Plain(std::borrow::Cow::Owned(a)), Operator::Compact)
+    /// An operator that owns its matrix: the compact copy when it fits (the matrix itself is
+    /// then not kept), else the matrix (cloned if borrowed).
+    pub fn owned(a: std::borrow::Cow<'_, CsrMatrix>) -> Operator<'static> {
+        SpmvMatrix::new(&a).map_or_else(|| Operator::Plain(std::borrow::Cow::Owned(a.into_owned())), Operator::Compact)
     }
     pub fn nrows(&self) -> usize {
         match self {
@@ -90,9 +99,14 @@ impl<'a> Operator<'a> {
     }
     #[inline]
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        self.mul_update(x, y, |_, _, s| s);
+    }
+    /// `y_i ← f(i, y_i, (A x)_i)` in one pass (e.g. a residual `b_i − (A x)_i` or `y_i + (A x)_i`).
+    #[inline]
+    pub fn mul_update(&self, x: &[f64], y: &mut [f64], f: impl Fn(usize, f64, f64) -> f64 + Sync) {
         match self {
-            Operator::Compact(m) => m.mul_vec(x, y),
-            Operator::Plain(a) => a.mul_vec(x, y),
+            Operator::Compact(m) => m.mul_update(x, y, f),
+            Operator::Plain(a) => a.mul_update(x, y, f),
         }
     }
 }
@@ -140,37 +154,85 @@ impl CsrMatrix {
 
     /// `y = A x`, parallel over fixed row blocks (each row summed serially: deterministic).
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
-        assert_eq!(x.len(), self.ncols);
-        assert_eq!(y.len(), self.nrows);
-        if self.nnz() <= 8 * crate::kernels::SERIAL_MAX {
-            for (i, yi) in y.iter_mut().enumerate() {
-                let (c, v) = self.row(i);
-                *yi = c.iter().zip(v).map(|(cj, vj)| vj * x[*cj]).fold(0.0, |s, t| s + t);
-            }
-            return;
-        }
-        y.par_chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| {
-            for (k, yi) in yc.iter_mut().enumerate() {
-                let (c, v) = self.row(blk * SPMV_ROWS + k);
-                let mut s = 0.0;
-                for (cj, vj) in c.iter().zip(v) {
-                    s += vj * x[*cj];
-                }
-                *yi = s;
-            }
-        });
+        self.mul_update(x, y, |_, _, s| s);
     }
 
-    /// The transpose.
+    /// `y_i ← f(i, y_i, (A x)_i)`, each row summed as in [`CsrMatrix::mul_vec`].
+    pub fn mul_update(&self, x: &[f64], y: &mut [f64], f: impl Fn(usize, f64, f64) -> f64 + Sync) {
+        assert_eq!(x.len(), self.ncols);
+        assert_eq!(y.len(), self.nrows);
+        let row = |i: usize| {
+            let (c, v) = self.row(i);
+            let mut s = 0.0;
+            for (cj, vj) in c.iter().zip(v) {
+                s += vj * x[*cj];
+            }
+            s
+        };
+        update_rows(self.nnz(), y, row, f);
+    }
+
+    /// A matrix built row by row in parallel: `row(scratch, i, cols, vals)` appends row
+    /// `i`'s entries (columns sorted and unique); `scratch` comes from `init`, one per rayon
+    /// job, and a row must not depend on what earlier rows left in it. `capacity(rows)`
+    /// bounds the entries of a block of rows (reserved up front: pages never written are
+    /// never touched, so a loose bound costs address space, not memory). Rows go in fixed
+    /// blocks concatenated in order, so the result does not depend on the thread count.
+    pub fn par_build<S>(
+        nrows: usize,
+        ncols: usize,
+        capacity: impl Fn(std::ops::Range<usize>) -> usize + Sync,
+        init: impl Fn() -> S + Sync + Send,
+        row: impl Fn(&mut S, usize, &mut Vec<usize>, &mut Vec<f64>) + Sync,
+    ) -> CsrMatrix {
+        const BLOCK: usize = 4096;
+        let blocks: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = (0..nrows.div_ceil(BLOCK))
+            .into_par_iter()
+            .map_init(init, |scratch, blk| {
+                let rows = blk * BLOCK..((blk + 1) * BLOCK).min(nrows);
+                let cap = capacity(rows.clone());
+                let (mut ends, mut cols, mut vals) = (Vec::with_capacity(rows.len()), Vec::with_capacity(cap), Vec::with_capacity(cap));
+                for i in rows {
+                    row(scratch, i, &mut cols, &mut vals);
+                    ends.push(cols.len());
+                }
+                (ends, cols, vals)
+            })
+            .collect();
+        let nnz: usize = blocks.iter().map(|b| b.1.len()).sum();
+        let (mut row_ptr, mut col_idx, mut vals) = (Vec::with_capacity(nrows + 1), Vec::with_capacity(nnz), Vec::with_capacity(nnz));
+        row_ptr.push(0);
+        for (ends, c, v) in blocks {
+            let base = col_idx.len();
+            row_ptr.extend(ends.iter().map(|e| base + e));
+            col_idx.extend(c);
+            vals.extend(v);
+        }
+        debug_assert!((0..nrows).all(|i| col_idx[row_ptr[i]..row_ptr[i + 1]].windows(2).all(|w| w[0] < w[1])));
+        debug_assert!(col_idx.iter().all(|&c| c < ncols));
+        CsrMatrix { nrows, ncols, row_ptr, col_idx, vals }
+    }
+
+    /// The transpose (a counting sort by column: each transposed row comes out sorted).
     pub fn transpose(&self) -> CsrMatrix {
-        let mut rows = vec![Vec::new(); self.ncols];
+        let mut row_ptr = vec![0usize; self.ncols + 1];
+        for &c in &self.col_idx {
+            row_ptr[c + 1] += 1;
+        }
+        for j in 0..self.ncols {
+            row_ptr[j + 1] += row_ptr[j];
+        }
+        let mut next = row_ptr.clone();
+        let (mut col_idx, mut vals) = (vec![0usize; self.nnz()], vec![0.0; self.nnz()]);
         for i in 0..self.nrows {
             let (c, v) = self.row(i);
             for (j, x) in c.iter().zip(v) {
-                rows[*j].push((i, *x));
+                col_idx[next[*j]] = i;
+                vals[next[*j]] = *x;
+                next[*j] += 1;
             }
         }
-        CsrMatrix::from_rows(self.nrows, rows)
+        CsrMatrix { nrows: self.ncols, ncols: self.nrows, row_ptr, col_idx, vals }
     }
 
     /// `max |a_ij − a_ji| / max |a_ij|` (0 for a symmetric matrix, including the pattern).
@@ -237,6 +299,75 @@ mod tests {
             Operator::new(&a).mul_vec(&x, &mut y1);
             assert!(matches!(Operator::new(&a), Operator::Compact(_)));
             assert!(y0.iter().zip(&y1).all(|(p, q)| p.to_bits() == q.to_bits()), "{nrows} × {ncols}");
+        }
+    }
+
+    fn random_matrix(nrows: usize, ncols: usize, per_row: usize, seed: u64) -> CsrMatrix {
+        let mut state = seed;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let rows: Vec<Vec<(usize, f64)>> = (0..nrows)
+            .map(|_| (0..per_row).map(|_| ((next() % ncols as u64) as usize, (next() % 2001) as f64 / 1000.0 - 1.0)).collect())
+            .collect();
+        CsrMatrix::from_rows(ncols, rows)
+    }
+
+    /// The counting-sort transpose is the matrix of the swapped triplets (built by
+    /// `from_rows`, which sorts), rectangular and with empty rows and columns.
+    #[test]
+    fn transpose_is_the_matrix_of_the_swapped_entries() {
+        for (nrows, ncols, per_row) in [(1, 1, 1), (7, 30, 2), (300, 120, 6)] {
+            let a = random_matrix(nrows, ncols, per_row, 0x2545f4914f6cdd1d);
+            let mut swapped = vec![Vec::new(); ncols];
+            for i in 0..nrows {
+                let (c, v) = a.row(i);
+                c.iter().zip(v).for_each(|(j, x)| swapped[*j].push((i, *x)));
+            }
+            assert_eq!(a.transpose(), CsrMatrix::from_rows(nrows, swapped), "{nrows} × {ncols}");
+        }
+    }
+
+    /// A parallel build gives `from_rows`'s matrix, the same for 1 and 2 threads, with the
+    /// capacity bound loose or tight.
+    #[test]
+    fn par_build_is_from_rows_for_any_thread_count() {
+        let a = random_matrix(20_000, 5_000, 7, 0x9e3779b97f4a7c15);
+        let copy = |loose: bool| {
+            CsrMatrix::par_build(
+                a.nrows,
+                a.ncols,
+                |r: std::ops::Range<usize>| if loose { 0 } else { a.row_ptr[r.end] - a.row_ptr[r.start] },
+                || (),
+                |_, i, cols, vals| {
+                    let (c, v) = a.row(i);
+                    cols.extend_from_slice(c);
+                    vals.extend_from_slice(v);
+                },
+            )
+        };
+        for t in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+            assert_eq!(pool.install(|| copy(false)), a, "{t} threads");
+            assert_eq!(pool.install(|| copy(true)), a, "{t} threads, no capacity");
+        }
+    }
+
+    /// The fused update is the product followed by the elementwise function, bit for bit.
+    #[test]
+    fn mul_update_is_the_product_then_the_update() {
+        let a = random_matrix(40_000, 39_000, 9, 0x1234_5678_9abc_def1);
+        let x: Vec<f64> = (0..a.ncols).map(|i| (i % 97) as f64 / 13.0 - 3.0).collect();
+        let b: Vec<f64> = (0..a.nrows).map(|i| (i % 31) as f64 / 7.0).collect();
+        let mut ax = vec![0.0; a.nrows];
+        a.mul_vec(&x, &mut ax);
+        for op in [Operator::new(&a), Operator::Plain(std::borrow::Cow::Borrowed(&a))] {
+            let mut r = vec![f64::NAN; a.nrows];
+            op.mul_update(&x, &mut r, |i, _, s| b[i] - s);
+            assert!(r.iter().zip(&ax).zip(&b).all(|((r, s), b)| r.to_bits() == (b - s).to_bits()));
         }
     }
 }

@@ -49,7 +49,7 @@ impl Bicgstab {
             x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
         }
-        let m = match self.precond {
+        let mut m = match self.precond {
             BicgstabPreconditioner::Ilu0 => Prec::Ilu0(Ilu0::new(a)?),
             BicgstabPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
         };
@@ -153,7 +153,7 @@ enum Prec {
 
 impl Prec {
     /// `z = M⁻¹ r`.
-    fn apply(&self, r: &[f64], z: &mut [f64]) {
+    fn apply(&mut self, r: &[f64], z: &mut [f64]) {
         match self {
             Prec::Ic0(m) => {
                 z.copy_from_slice(r);
@@ -198,7 +198,7 @@ impl Pcg {
             x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(SolveInfo { iterations: 0, rel_residual: 0.0 });
         }
-        let prec = match self.precond {
+        let mut prec = match self.precond {
             PcgPreconditioner::Ic0 => Prec::Ic0(Ic0::new(a)?),
             PcgPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
             PcgPreconditioner::Jacobi => {
