@@ -8,13 +8,24 @@ use tflip_io::atomic::write_atomic;
 use tflip_linsolve::SolverKind;
 use tflip_ops::Method;
 
-fn progress(what: &str, frame: usize, of: usize) {
-    if frame == of || frame.is_multiple_of(10) || of <= 30 {
-        eprint!("\r{what}: frame {frame}/{of}   ");
+/// A progress line: rewritten in place on a terminal, one line each when stderr is a file or
+/// a pipe (a log then reads line by line instead of as one line of carriage returns).
+fn status(text: &str, last: bool) {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        eprint!("\r{text}\x1b[K"); // erase what a longer earlier line left
         std::io::stderr().flush().ok();
-        if frame == of {
+        if last {
             eprintln!();
         }
+    } else {
+        eprintln!("{text}");
+    }
+}
+
+fn progress(what: &str, frame: usize, of: usize) {
+    if frame == of || frame.is_multiple_of(10) || of <= 30 {
+        status(&format!("{what}: frame {frame}/{of}"), frame == of);
     }
 }
 
@@ -184,11 +195,10 @@ pub fn cfl(a: CflArgs) -> Result<(), String> {
         return Err(format!("--seconds: expected a duration in (0, 600] s, got {t}"));
     }
     let settings = cfl_study::StudySettings { cfl: a.cfl, doublings: a.doublings, seconds: a.seconds };
-    let rows = cfl_study::study(&names, &a.only, &settings, |what| {
-        eprint!("\r{what}: fixed Δt ladder and adaptive run          ");
-        std::io::stderr().flush().ok();
-    })?;
-    eprintln!();
+    let rows = cfl_study::study(&names, &a.only, &settings, |what| status(&format!("{what}: fixed Δt ladder and adaptive run"), false))?;
+    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        eprintln!();
+    }
     let md = format!(
         "Fixed against adaptive Δt on the stability suite's hard cases ({}; ladder Δt … 2^{} Δt from the thesis's Δt over {}; adaptive with the ladder's largest Δt as its largest step)\n\n{}",
         machine::description(),

@@ -31,6 +31,8 @@ fn behaviours_prints_rows_and_refuses_bad_input() {
         "{stdout}"
     );
     assert_eq!(std::fs::read_to_string(&out).unwrap().trim(), stdout.trim());
+    // stderr is a pipe here: progress comes as whole lines, not carriage-return rewrites.
+    assert!(!err.contains('\r') && err.lines().any(|l| l.ends_with(": frame 3/3")), "{err:?}");
     std::fs::remove_file(&out).ok();
     let (ok, _, err) = tflip(&["behaviours", "--scenes", scenes, "--only", "nothing"]);
     assert!(!ok && err.contains("no experiment matches 'nothing' (have cube, pool, dam, cloth"), "{err}");
