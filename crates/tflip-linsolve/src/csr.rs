@@ -332,15 +332,15 @@ mod tests {
     }
 
     /// A parallel build gives `from_rows`'s matrix, the same for 1 and 2 threads, with the
-    /// capacity bound loose or tight.
+    /// capacity reserved from the exact bound or not at all (the vectors then grow).
     #[test]
     fn par_build_is_from_rows_for_any_thread_count() {
         let a = random_matrix(20_000, 5_000, 7, 0x9e3779b97f4a7c15);
-        let copy = |loose: bool| {
+        let copy = |reserve: bool| {
             CsrMatrix::par_build(
                 a.nrows,
                 a.ncols,
-                |r: std::ops::Range<usize>| if loose { 0 } else { a.row_ptr[r.end] - a.row_ptr[r.start] },
+                |r: std::ops::Range<usize>| if reserve { a.row_ptr[r.end] - a.row_ptr[r.start] } else { 0 },
                 || (),
                 |_, i, cols, vals| {
                     let (c, v) = a.row(i);
@@ -351,8 +351,8 @@ mod tests {
         };
         for t in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
-            assert_eq!(pool.install(|| copy(false)), a, "{t} threads");
-            assert_eq!(pool.install(|| copy(true)), a, "{t} threads, no capacity");
+            assert_eq!(pool.install(|| copy(true)), a, "{t} threads");
+            assert_eq!(pool.install(|| copy(false)), a, "{t} threads, nothing reserved");
         }
     }
 
