@@ -287,37 +287,28 @@ fn filter(a: &CsrMatrix, strong: &CsrMatrix) -> CsrMatrix {
         |_, i, cols, vals| {
             let (c, v) = a.row(i);
             let s = strong.row(i).0;
-            // Whether each off-diagonal entry is strong, by one walk along both sorted lists.
-            let mut k = 0;
-            let mut is_strong = |j: usize| {
-                while k < s.len() && s[k] < j {
-                    k += 1;
+            // Whether an off-diagonal entry is strong: a walk along both sorted lists (the
+            // row's columns are visited in increasing order, so `k` only moves forward).
+            let in_strong = |k: &mut usize, j: usize| {
+                while *k < s.len() && s[*k] < j {
+                    *k += 1;
                 }
-                k < s.len() && s[k] == j
+                *k < s.len() && s[*k] == j
             };
-            let mut lumped = 0.0;
-            let mut d = 0.0;
+            let (mut lumped, mut d, mut k) = (0.0, 0.0, 0);
             for (j, x) in c.iter().zip(v) {
                 if *j == i {
                     d = *x;
-                } else if !is_strong(*j) {
+                } else if !in_strong(&mut k, *j) {
                     lumped += x;
                 }
             }
             let d = if d + lumped >= 0.5 * d { d + lumped } else { d };
             let mut k = 0;
             for (j, x) in c.iter().zip(v) {
-                if *j == i {
-                    cols.push(i);
-                    vals.push(d);
-                    continue;
-                }
-                while k < s.len() && s[k] < *j {
-                    k += 1;
-                }
-                if k < s.len() && s[k] == *j {
+                if *j == i || in_strong(&mut k, *j) {
                     cols.push(*j);
-                    vals.push(*x);
+                    vals.push(if *j == i { d } else { *x });
                 }
             }
         },
