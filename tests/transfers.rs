@@ -81,30 +81,79 @@ fn stored(vel: &StaggeredVelocity, layout: Layout) -> Vec<&Vec<f64>> {
     out
 }
 
+/// P2G of `p` against eq. 2.44 summed over every particle–sample pair; returns the number
+/// of samples checked to round-off (those with a weight sum above 1e-6).
+fn check_hat_kernel_average(dims: &GridDims, p: &mut Particles, layout: Layout) -> usize {
+    let bins = sort_by_cell(p, dims);
+    let vel = particles_to_grid(dims, p, &bins, layout);
+    let mut checked = 0;
+    for ((comp, pos, _), got) in sample_positions(dims, layout).iter().zip(stored(&vel, layout)) {
+        assert_eq!(pos.len(), got.len(), "layout size");
+        for (s, g) in pos.iter().zip(got) {
+            let (mut num, mut den) = (0.0, 0.0);
+            for (x, v) in p.x.iter().zip(&p.v) {
+                let w: f64 = (0..3).map(|d| (1.0 - (x[d] - s[d]).abs() / dims.h).max(0.0)).product();
+                num += w * v[comp.index()];
+                den += w;
+            }
+            if den > 1e-6 {
+                let want = num / den;
+                assert!((g - want).abs() <= 1e-12 * (1.0 + want.abs()), "{layout:?} {comp:?} at {s:?}: {g} vs {want}");
+                checked += 1;
+            } else {
+                // Weights at round-off level (particles a cell side away, or none): the ratio
+                // is round-off over round-off, so only its kind is checked: 0 or a convex
+                // combination of the particles within a cell side (plus round-off).
+                let near = |x: &[f64; 3]| (0..3).all(|d| (x[d] - s[d]).abs() <= dims.h * (1.0 + 1e-9));
+                let vs: Vec<f64> = p.x.iter().zip(&p.v).filter(|(x, _)| near(x)).map(|(_, v)| v[comp.index()]).collect();
+                let (lo, hi) = vs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+                assert!(*g == 0.0 || (lo - 1e-12 <= *g && *g <= hi + 1e-12), "{layout:?} {comp:?} at {s:?}: {g} outside [{lo}, {hi}]");
+            }
+        }
+    }
+    checked
+}
+
 #[test]
 fn p2g_is_the_hat_kernel_average_of_eq_2_44() {
     let dims = GridDims::new([5, 4, 6], 0.5);
     for layout in LAYOUTS {
         let mut p = random_particles(&dims, 700, 3);
-        let bins = sort_by_cell(&mut p, &dims);
-        let vel = particles_to_grid(&dims, &p, &bins, layout);
-        let mut checked = 0;
-        for ((comp, pos, _), got) in sample_positions(&dims, layout).iter().zip(stored(&vel, layout)) {
-            assert_eq!(pos.len(), got.len(), "layout size");
-            for (s, g) in pos.iter().zip(got) {
-                let (mut num, mut den) = (0.0, 0.0);
-                for (x, v) in p.x.iter().zip(&p.v) {
-                    let w: f64 = (0..3).map(|d| (1.0 - (x[d] - s[d]).abs() / dims.h).max(0.0)).product();
-                    num += w * v[comp.index()];
-                    den += w;
-                }
-                let want = if den > 0.0 { num / den } else { 0.0 };
-                assert!((g - want).abs() <= 1e-12 * (1.0 + want.abs()), "{comp:?} at {s:?}: {g} vs {want}");
-                checked += (den > 0.0) as usize;
-            }
-        }
+        let checked = check_hat_kernel_average(&dims, &mut p, layout);
         assert!(checked > 300, "the test must hit weighted samples ({checked})");
     }
+}
+
+/// Particles on cell walls (`k h` and one ulp either side, where the bin's `x / h` and the
+/// stencil's `x · (1/h)` can floor to neighbouring cells) and up to a cell outside the grid,
+/// where the clamped bins and the clamped stencil meet. Samples whose weights are all at
+/// round-off level are checked for what they can be (0 or a convex combination).
+#[test]
+fn p2g_is_the_hat_kernel_average_for_particles_on_cell_walls_and_outside() {
+    // h = 0.1: walls where the two floors differ exist (not for every h: none at h = 0.3).
+    let dims = GridDims::new([4, 3, 5], 0.1);
+    let n = dims.n();
+    let mut rng = Rng::new(17);
+    let mut split = 0;
+    for layout in LAYOUTS {
+        let mut p = Particles::default();
+        for _ in 0..600 {
+            let x = [0, 1, 2].map(|d| {
+                let k = (rng.range(-1.0, n[d] as f64 + 1.0)).floor();
+                let wall = k * dims.h;
+                match (rng.range(0.0, 3.0)) as u32 {
+                    0 => wall,
+                    1 => f64::from_bits(wall.to_bits() + 1),
+                    _ => wall - 1e-17_f64.max(wall.abs() * f64::EPSILON),
+                }
+            });
+            split += (0..3).filter(|&d| (x[d] / dims.h).floor() != (x[d] * (1.0 / dims.h)).floor()).count();
+            p.push(x, [rng.range(-1.0, 1.0), rng.range(-2.0, 2.0), rng.range(-0.5, 3.0)]);
+        }
+        let checked = check_hat_kernel_average(&dims, &mut p, layout);
+        assert!(checked > 100, "the test must hit weighted samples ({checked})");
+    }
+    assert!(split > 20, "positions where x / h and x · (1/h) round apart must occur ({split})");
 }
 
 #[test]
@@ -256,6 +305,51 @@ fn sort_keeps_every_particle_and_orders_by_cell() {
     let bins2 = sort_by_cell(&mut again, &dims);
     assert_eq!(again, p);
     assert_eq!(bins2, bins);
+}
+
+/// Stable: the particles of a cell keep their earlier relative order (each carries its
+/// original index in its velocity).
+#[test]
+fn sort_is_stable() {
+    let dims = GridDims::new([5, 4, 3], 0.2);
+    let mut p = random_particles(&dims, 3000, 5);
+    for (i, v) in p.v.iter_mut().enumerate() {
+        v[0] = i as f64;
+    }
+    let bins = sort_by_cell(&mut p, &dims);
+    for c in 0..dims.num_cells() {
+        let r = bins.range(c, c + 1);
+        assert!(r.len() > 10, "cells must hold several particles");
+        assert!(p.v[r].windows(2).all(|w| w[0][0] < w[1][0]), "cell {c}: order changed");
+    }
+}
+
+/// The classification from the cell bins is the per-particle one, with particles outside
+/// the grid (binned in the nearest cell, marking none) and solid cells.
+#[test]
+fn classify_from_bins_equals_classify() {
+    use tflip::grid::{CellClass, CellClasses};
+    use tflip::sim::particles::{classify, classify_binned};
+    let dims = GridDims::new([7, 6, 5], 0.1);
+    let mut rng = Rng::new(8);
+    let mut p = Particles::default();
+    let ext = dims.n().map(|v| v as f64 * dims.h);
+    for _ in 0..120 {
+        // A fifth of them up to two cells outside the grid on some axis.
+        let x = [0, 1, 2].map(|d| rng.range(-0.2 * ext[d], 1.2 * ext[d]));
+        p.push(x, [0.0; 3]);
+    }
+    let mut solids = CellClasses::filled(dims, CellClass::Empty);
+    for c in dims.cells().filter(|c| (c[0] + 2 * c[1] + c[2]) % 7 == 0) {
+        solids.set(c, CellClass::Solid);
+    }
+    let bins = sort_by_cell(&mut p, &dims);
+    let want = classify(&solids, &p);
+    let got = classify_binned(&solids, &p, &bins);
+    assert_eq!(got.classes, want.classes);
+    let fluid = want.classes.iter().filter(|c| **c == CellClass::Fluid).count();
+    let outside = p.x.iter().filter(|x| (0..3).any(|d| x[d] < 0.0 || x[d] >= ext[d])).count();
+    assert!(fluid > 20 && outside > 20, "the test must see fluid cells ({fluid}) and particles outside ({outside})");
 }
 
 #[test]

@@ -42,10 +42,24 @@ impl SurfaceTerm {
 pub const MAX_SURFACE_TERMS: usize = 54;
 
 /// The surface terms of a cell's divergence: 6 for six-point methods, 6 + 24 for face +
-/// edge, 6 + 24 + 24 for the 27-point method.
+/// edge, 6 + 24 + 24 for the 27-point method (the order of [`for_each_surface_term`]).
 pub fn surface_terms(method: Method, h: f64, c: Cell) -> ([SurfaceTerm; MAX_SURFACE_TERMS], usize) {
     let dummy = SurfaceTerm { point: Point::Face { axis: Axis::X, at: c }, comp: Axis::X, coef: 0.0, partner: None };
     let mut out = [dummy; MAX_SURFACE_TERMS];
+    let mut n = 0;
+    for_each_surface_term(method, h, c, |t| {
+        out[n] = t;
+        n += 1;
+    });
+    (out, n)
+}
+
+/// Visit the surface terms of a cell's divergence in order: the 6 faces, then (edge
+/// methods) each edge's two components, then (27-point) each corner's three. The one
+/// definition of the terms: [`surface_terms`] collects them, [`divergence`] sums them as
+/// they come (without building the 54-term array per cell).
+#[inline]
+pub fn for_each_surface_term(method: Method, h: f64, c: Cell, mut f: impl FnMut(SurfaceTerm)) {
     // Quadrature weights: faces, each edge component, each corner component.
     let (face_w, edge_w, corner_w) = match method {
         Method::FaceEdgeCorner => (23.0 / (45.0 * h), 14.0 / (45.0 * 4.0 * h), 8.0 / (45.0 * 4.0 * h)),
@@ -57,34 +71,35 @@ pub fn surface_terms(method: Method, h: f64, c: Cell) -> ([SurfaceTerm; MAX_SURF
         p[ax.index()] += sign as i64;
         Some(p)
     };
-    let mut n = 0;
     for (point, sign) in cell_faces(c) {
         let Point::Face { axis, .. } = point else { unreachable!() };
-        out[n] = SurfaceTerm { point, comp: axis, coef: sign * face_w, partner: None };
-        n += 1;
+        f(SurfaceTerm { point, comp: axis, coef: sign * face_w, partner: None });
     }
     if method.uses_edges() {
         for (point, signs) in cell_edges(c) {
             let ([a, b, _], _) = point.components();
-            out[n] = SurfaceTerm { point, comp: a, coef: signs[0] * edge_w, partner: across(a, signs[0]) };
-            out[n + 1] = SurfaceTerm { point, comp: b, coef: signs[1] * edge_w, partner: across(b, signs[1]) };
-            n += 2;
+            f(SurfaceTerm { point, comp: a, coef: signs[0] * edge_w, partner: across(a, signs[0]) });
+            f(SurfaceTerm { point, comp: b, coef: signs[1] * edge_w, partner: across(b, signs[1]) });
         }
     }
     if method.uses_corners() {
         for (point, signs) in cell_corners(c) {
             for d in Axis::ALL {
                 let s = signs[d.index()];
-                out[n] = SurfaceTerm { point, comp: d, coef: s * corner_w, partner: across(d, s) };
-                n += 1;
+                f(SurfaceTerm { point, comp: d, coef: s * corner_w, partner: across(d, s) });
             }
         }
     }
-    (out, n)
 }
 
 /// Divergence at cell `c` (1/s).
 pub fn divergence(method: Method, ctx: &OpContext, vel: &StaggeredVelocity, c: Cell) -> f64 {
-    let (terms, n) = surface_terms(method, vel.faces.dims.h, c);
-    terms[..n].iter().filter(|t| t.active(ctx)).map(|t| t.coef * t.point.value(vel, t.comp)).sum()
+    // Summed in term order from -0.0, as `Iterator::sum` of the active terms does.
+    let mut s = -0.0;
+    for_each_surface_term(method, vel.faces.dims.h, c, |t| {
+        if t.active(ctx) {
+            s += t.coef * t.point.value(vel, t.comp);
+        }
+    });
+    s
 }

@@ -115,7 +115,9 @@ impl CellBins {
 }
 
 /// Reorder `p` by cell (stable counting sort) and return the bins. Keys are computed in
-/// parallel; the permutation is serial; no step depends on the thread count.
+/// parallel; the counting and the permutation (one index per particle) are serial; the
+/// particles are then gathered in parallel into their sorted places. No step depends on the
+/// thread count.
 pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
     let keys: Vec<usize> = p.x.par_iter().map(|x| bin_of(dims, *x)).collect();
     let cells = dims.num_cells();
@@ -129,16 +131,30 @@ pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
     if keys.windows(2).all(|w| w[0] <= w[1]) {
         return CellBins { start };
     }
+    // `order[j]`: the particle that goes to place j.
     let mut next = start.clone();
-    let mut x = vec![[0.0; 3]; p.len()];
-    let mut v = vec![[0.0; 3]; p.len()];
+    let mut order = vec![0usize; p.len()];
     for (i, &k) in keys.iter().enumerate() {
-        let j = &mut next[k];
-        x[*j] = p.x[i];
-        v[*j] = p.v[i];
-        *j += 1;
+        order[next[k]] = i;
+        next[k] += 1;
     }
-    p.x = x;
-    p.v = v;
+    p.x = order.par_iter().map(|&i| p.x[i]).collect();
+    p.v = order.par_iter().map(|&i| p.v[i]).collect();
     CellBins { start }
+}
+
+/// [`classify`] of particles sorted by cell with `bins` their bins: the same classes, found
+/// per cell in parallel (a cell is fluid when one of its particles lies inside the grid; a
+/// particle outside is binned in the nearest cell but, as in `classify`, marks none).
+pub fn classify_binned(solids: &CellClasses, particles: &Particles, bins: &CellBins) -> CellClasses {
+    let dims = solids.dims;
+    assert_eq!(bins.total(), particles.len(), "classify: cell bins do not match the particles");
+    let mut c = solids.clone();
+    c.classes.par_iter_mut().enumerate().for_each(|(i, v)| {
+        if *v != CellClass::Solid {
+            let inside = particles.x[bins.range(i, i + 1)].iter().any(|x| dims.try_index(cell_of(*x, dims.h)).is_some());
+            *v = if inside { CellClass::Fluid } else { CellClass::Empty };
+        }
+    });
+    c
 }

@@ -4,7 +4,7 @@ use crate::advection::{advect, Deflection};
 use crate::cfl::{courant, grid_speed_bound, particle_speed_max, AdaptiveClock};
 use crate::emitter::Emitter;
 use crate::forces;
-use crate::particles::{classify, sort_by_cell};
+use crate::particles::{classify, classify_binned, sort_by_cell};
 use crate::pipeline::{SimError, SimState, Stage};
 use crate::surface::{self, EtaOtherwise};
 use crate::transfer::{grid_to_particles, particles_to_grid};
@@ -83,7 +83,10 @@ impl Stage for Classify {
         "classify"
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        s.classes = classify(&s.solids, &s.particles);
+        s.classes = match &s.bins {
+            Some(bins) => classify_binned(&s.solids, &s.particles, bins),
+            None => classify(&s.solids, &s.particles),
+        };
         Ok(())
     }
 }
