@@ -91,15 +91,27 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                 for (job, a) in jobs.iter().zip(slab.iter_mut()) {
                     let off = z0 * job.lattice.plane();
                     let c0 = v[job.comps[0].0.index()];
-                    let c1 = job.comps.get(1).map_or(0.0, |c| v[c.0.index()]);
-                    st.for_each(&job.lattice, |idx, w| {
-                        if w != 0.0 {
-                            let s = &mut a[idx - off];
-                            s[0] += w;
-                            s[1] += w * c0;
-                            s[2] += w * c1;
+                    // A face lattice's job has one component: its third sum is never read.
+                    match job.comps.get(1) {
+                        None => st.for_each(&job.lattice, |idx, w| {
+                            if w != 0.0 {
+                                let s = &mut a[idx - off];
+                                s[0] += w;
+                                s[1] += w * c0;
+                            }
+                        }),
+                        Some(c) => {
+                            let c1 = v[c.0.index()];
+                            st.for_each(&job.lattice, |idx, w| {
+                                if w != 0.0 {
+                                    let s = &mut a[idx - off];
+                                    s[0] += w;
+                                    s[1] += w * c0;
+                                    s[2] += w * c1;
+                                }
+                            })
                         }
-                    });
+                    }
                 }
             }
         });
@@ -212,10 +224,11 @@ pub const PARTICLE_CHUNK: usize = 2048;
 /// particle instead of two (equal up to rounding; `tests/transfers.rs` checks both limits).
 pub fn grid_to_particles(p: &mut Particles, new: &StaggeredVelocity, saved: &StaggeredVelocity, alpha: f64) {
     let dims = new.faces.dims;
-    let mut w = new.clone();
+    assert_eq!(new.layout(), saved.layout(), "G2P: the new and the saved grid differ in layout");
+    let mut w = StaggeredVelocity::zeros(dims, new.layout());
     for c in velocity_components(&dims, new.layout()) {
-        let old = saved.component(c.storage);
-        w.component_mut(c.storage).par_iter_mut().zip(old.par_iter()).for_each(|(u, o)| *u -= (1.0 - alpha) * o);
+        let (n, old) = (new.component(c.storage), saved.component(c.storage));
+        w.component_mut(c.storage).par_iter_mut().zip(n.par_iter().zip(old.par_iter())).for_each(|(u, (n, o))| *u = n - (1.0 - alpha) * o);
     }
     let sw = VelocitySampler::new(&w);
     p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(vs, xs)| {
