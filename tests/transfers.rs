@@ -371,3 +371,15 @@ fn p2g_and_g2p_give_the_same_bits_for_1_2_and_3_threads() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(3));
 }
+
+/// G2P reads the saved grid at every point of the new one: a saved grid without them is
+/// refused with a message, not a failed look-up.
+#[test]
+#[should_panic(expected = "the saved grid (Faces) lacks points of the new one (FacesEdges)")]
+fn g2p_refuses_a_saved_grid_without_the_new_grids_points() {
+    let dims = GridDims::new([3, 3, 3], 0.5);
+    let mut p = random_particles(&dims, 10, 1);
+    let new = StaggeredVelocity::zeros(dims, Layout::FacesEdges);
+    let saved = StaggeredVelocity::zeros(dims, Layout::Faces);
+    grid_to_particles(&mut p, &new, &saved, 0.05);
+}

@@ -224,7 +224,7 @@ pub const PARTICLE_CHUNK: usize = 2048;
 /// particle instead of two (equal up to rounding; `tests/transfers.rs` checks both limits).
 pub fn grid_to_particles(p: &mut Particles, new: &StaggeredVelocity, saved: &StaggeredVelocity, alpha: f64) {
     let dims = new.faces.dims;
-    assert_eq!(new.layout(), saved.layout(), "G2P: the new and the saved grid differ in layout");
+    assert!(saved.layout() >= new.layout(), "G2P: the saved grid ({:?}) lacks points of the new one ({:?})", saved.layout(), new.layout());
     let mut w = StaggeredVelocity::zeros(dims, new.layout());
     for c in velocity_components(&dims, new.layout()) {
         let (n, old) = (new.component(c.storage), saved.component(c.storage));
