@@ -16,10 +16,17 @@ fn status(text: &str, last: bool) {
         eprint!("\r{text}\x1b[K"); // erase what a longer earlier line left
         std::io::stderr().flush().ok();
         if last {
-            eprintln!();
+            end_status();
         }
     } else {
         eprintln!("{text}");
+    }
+}
+
+/// End the line [`status`] rewrites (on a terminal; elsewhere every status is a whole line).
+fn end_status() {
+    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        eprintln!();
     }
 }
 
@@ -196,9 +203,7 @@ pub fn cfl(a: CflArgs) -> Result<(), String> {
     }
     let settings = cfl_study::StudySettings { cfl: a.cfl, doublings: a.doublings, seconds: a.seconds };
     let rows = cfl_study::study(&names, &a.only, &settings, |what| status(&format!("{what}: fixed Δt ladder and adaptive run"), false))?;
-    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
-        eprintln!();
-    }
+    end_status();
     let md = format!(
         "Fixed against adaptive Δt on the stability suite's hard cases ({}; ladder Δt … 2^{} Δt from the thesis's Δt over {}; adaptive with the ladder's largest Δt as its largest step)\n\n{}",
         machine::description(),

@@ -52,6 +52,13 @@ pub fn cell_of(x: [f64; 3], h: f64) -> Cell {
     x.map(|v| tflip_grid::layout::floor_i64(v / h))
 }
 
+/// The index of the cell containing a position, `None` outside the grid (the cell a
+/// particle marks: [`classify`], [`classify_binned`], [`liquid_volume`]).
+#[inline]
+pub fn cell_index_of(dims: &GridDims, x: [f64; 3]) -> Option<usize> {
+    dims.try_index(cell_of(x, dims.h))
+}
+
 /// The liquid volume the particles stand for, m³: each cell holds `min(n, per_cell) / per_cell`
 /// of its volume (n particles, `per_cell` at rest density). Constant while particles keep at
 /// most their rest density; it falls where they crowd (the volume FLIP loses), and, unlike a
@@ -59,7 +66,7 @@ pub fn cell_of(x: [f64; 3], h: f64) -> Cell {
 pub fn liquid_volume(dims: &GridDims, particles: &Particles, per_cell: usize) -> f64 {
     let mut count = vec![0usize; dims.num_cells()];
     for x in &particles.x {
-        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
+        if let Some(i) = cell_index_of(dims, *x) {
             count[i] += 1;
         }
     }
@@ -78,7 +85,7 @@ pub fn classify(solids: &CellClasses, particles: &Particles) -> CellClasses {
         }
     }
     for x in &particles.x {
-        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
+        if let Some(i) = cell_index_of(&dims, *x) {
             if c.classes[i] != CellClass::Solid {
                 c.classes[i] = CellClass::Fluid;
             }
@@ -152,7 +159,7 @@ pub fn classify_binned(solids: &CellClasses, particles: &Particles, bins: &CellB
     let mut c = solids.clone();
     c.classes.par_iter_mut().enumerate().for_each(|(i, v)| {
         if *v != CellClass::Solid {
-            let inside = particles.x[bins.range(i, i + 1)].iter().any(|x| dims.try_index(cell_of(*x, dims.h)).is_some());
+            let inside = particles.x[bins.range(i, i + 1)].iter().any(|x| cell_index_of(&dims, *x).is_some());
             *v = if inside { CellClass::Fluid } else { CellClass::Empty };
         }
     });

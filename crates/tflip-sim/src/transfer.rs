@@ -63,6 +63,21 @@ fn split_planes<'a, T>(mut v: &'a mut [T], plane: usize, ranges: &[(usize, usize
 /// Accumulator of one sample: weight sum, then the weighted sums of up to two components.
 type Acc = [f64; 3];
 
+/// Add one particle's weights on `lattice` to its samples in `a` (sample `idx` at
+/// `a[idx − off]`): the weight sum, then the weighted components `c` (one or two).
+#[inline(always)]
+fn accumulate<const N: usize>(st: &PointStencil, lattice: &Lattice, a: &mut [Acc], off: usize, c: [f64; N]) {
+    st.for_each(lattice, |idx, w| {
+        if w != 0.0 {
+            let s = &mut a[idx - off];
+            s[0] += w;
+            for k in 0..N {
+                s[1 + k] += w * c[k];
+            }
+        }
+    });
+}
+
 /// Particles to the points of `layout`. `p` must be sorted by cell with
 /// `bins` its bins.
 pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout: Layout) -> StaggeredVelocity {
@@ -93,24 +108,8 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                     let c0 = v[job.comps[0].0.index()];
                     // A face lattice's job has one component: its third sum is never read.
                     match job.comps.get(1) {
-                        None => st.for_each(&job.lattice, |idx, w| {
-                            if w != 0.0 {
-                                let s = &mut a[idx - off];
-                                s[0] += w;
-                                s[1] += w * c0;
-                            }
-                        }),
-                        Some(c) => {
-                            let c1 = v[c.0.index()];
-                            st.for_each(&job.lattice, |idx, w| {
-                                if w != 0.0 {
-                                    let s = &mut a[idx - off];
-                                    s[0] += w;
-                                    s[1] += w * c0;
-                                    s[2] += w * c1;
-                                }
-                            })
-                        }
+                        None => accumulate(&st, &job.lattice, a, off, [c0]),
+                        Some(c) => accumulate(&st, &job.lattice, a, off, [c0, v[c.0.index()]]),
                     }
                 }
             }
