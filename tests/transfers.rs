@@ -4,9 +4,10 @@
 //! G2P, the cell sort keeping every particle, and the same bits for any thread count.
 mod common;
 use common::Rng;
+use tflip::grid::PointStencil;
 use tflip::grid::{Axis, GridDims, Layout, StaggeredVelocity};
 use tflip::sim::particles::{bin_of, sort_by_cell, Particles};
-use tflip::sim::transfer::{grid_to_particles, particles_to_grid, sample_velocity};
+use tflip::sim::transfer::{grid_to_particles, particles_to_grid, sample_velocity, VelocitySampler};
 
 fn random_particles(dims: &GridDims, n: usize, seed: u64) -> Particles {
     let mut rng = Rng::new(seed);
@@ -382,4 +383,17 @@ fn g2p_refuses_a_saved_grid_without_the_new_grids_points() {
     let new = StaggeredVelocity::zeros(dims, Layout::FacesEdges);
     let saved = StaggeredVelocity::zeros(dims, Layout::Faces);
     grid_to_particles(&mut p, &new, &saved, 0.05);
+}
+
+/// The sampler interpolates its lattices without a bounds check per lattice; what makes
+/// that sound is the one check per point that the stencil was built for the sampler's grid.
+/// A stencil of a larger grid (whose indices run past the sampler's lattices) is refused.
+#[test]
+#[should_panic(expected = "velocity sampler: a point stencil of a [6, 3, 3] grid on a [3, 3, 3] one")]
+fn sampler_refuses_a_stencil_of_another_grid() {
+    let dims = GridDims::new([3, 3, 3], 0.5);
+    let vel = StaggeredVelocity::zeros(dims, Layout::FacesEdges);
+    let sampler = VelocitySampler::new(&vel);
+    let other = GridDims::new([6, 3, 3], 0.5);
+    sampler.at(&PointStencil::new(&other, [2.9, 0.7, 0.7]));
 }

@@ -248,6 +248,9 @@ pub fn floor_i64(s: f64) -> i64 {
 pub struct PointStencil {
     /// `axes[d][half as usize]`.
     axes: [[AxisWeights; 2]; 3],
+    /// Cells per axis of the grid the stencil was built for: every index it holds is a sample
+    /// of that grid's lattice with the same offsets ([`Self::interpolate_on_unchecked`]).
+    grid: [usize; 3],
 }
 
 impl PointStencil {
@@ -266,7 +269,12 @@ impl PointStencil {
             axes[d][0] = AxisWeights::of(s0, i0, n[d] as i64);
             axes[d][1] = AxisWeights::of(s1, i1, n[d] as i64 - 1);
         }
-        PointStencil { axes }
+        PointStencil { axes, grid: n }
+    }
+    /// Cells per axis of the grid the stencil was built for.
+    #[inline(always)]
+    pub fn grid(&self) -> [usize; 3] {
+        self.grid
     }
     /// The linear index of the cell containing the point, clamped into the grid (the
     /// offset-0 lower sample along each axis is the cell's lower wall).
@@ -316,6 +324,21 @@ impl PointStencil {
     pub fn interpolate_on<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> f64 {
         trilinear([&self.axes[0][HX], &self.axes[1][HY], &self.axes[2][HZ]], v)
     }
+    /// [`Self::interpolate_on`] without its per-call bounds check, for a caller that checked
+    /// once for many lattices (the velocity sampler: 9 or 12 lattices per point, where the
+    /// check was an eighth of the kernel's instructions). Same arithmetic, same bits.
+    ///
+    /// # Safety
+    /// `v` must be the lattice with offsets `(HX, HY, HZ)` of the grid in
+    /// [`Self::grid`]: `v`'s shape is `grid[d] + 1 − H_d` on every axis d. The stencil's
+    /// indices on that lattice are then inside it ([`AxisWeights`] clamps them to it).
+    #[inline(always)]
+    pub unsafe fn interpolate_on_unchecked<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> f64 {
+        debug_assert_eq!(v.shape, [self.grid[0] + 1 - HX, self.grid[1] + 1 - HY, self.grid[2] + 1 - HZ]);
+        // SAFETY: the caller's contract gives `idx[1] < shape` on every axis (see `of`'s
+        // `last`: n for an offset-0 axis, n − 1 for a half-offset one).
+        unsafe { trilinear_in_bounds([&self.axes[0][HX], &self.axes[1][HY], &self.axes[2][HZ]], v) }
+    }
 }
 
 /// The samples of one lattice with its shape (checked to match), for the interpolation
@@ -338,6 +361,11 @@ impl<'a> LatticeValues<'a> {
             values.len()
         );
         LatticeValues { shape: l.shape, plane: a * b, values }
+    }
+    /// Samples per axis.
+    #[inline(always)]
+    pub fn shape(&self) -> [usize; 3] {
+        self.shape
     }
 }
 
@@ -364,14 +392,25 @@ fn visit([ax, ay, az]: [&AxisWeights; 3], sx: usize, sxy: usize, mut f: impl FnM
 /// per axis on its last sample: this is the particle stages' innermost loop, where eight
 /// checked loads and their index sums were a third of the instructions.
 #[inline(always)]
-fn trilinear([ax, ay, az]: [&AxisWeights; 3], v: LatticeValues) -> f64 {
+fn trilinear(w: [&AxisWeights; 3], v: LatticeValues) -> f64 {
     let [nx, ny, nz] = v.shape;
+    let [ax, ay, az] = w;
     assert!(ax.idx[1] < nx && ay.idx[1] < ny && az.idx[1] < nz, "trilinear: a block outside a {nx}×{ny}×{nz} lattice");
-    let (sx, sxy) = (nx, v.plane);
+    // SAFETY: checked just above.
+    unsafe { trilinear_in_bounds(w, v) }
+}
+
+/// The body of [`trilinear`].
+///
+/// # Safety
+/// `w[d].idx[1] < v.shape[d]` on every axis.
+#[inline(always)]
+unsafe fn trilinear_in_bounds([ax, ay, az]: [&AxisWeights; 3], v: LatticeValues) -> f64 {
+    let (sx, sxy) = (v.shape[0], v.plane);
     let base = ax.idx[0] + ay.idx[0] * sx + az.idx[0] * sxy;
     let (dx, dy, dz) = (ax.idx[1] - ax.idx[0], (ay.idx[1] - ay.idx[0]) * sx, (az.idx[1] - az.idx[0]) * sxy);
     // SAFETY: `idx[0] ≤ idx[1] < n` on every axis (`AxisWeights::of` builds only such pairs;
-    // the bounds were checked above), so every index below is at most
+    // the bounds are the caller's contract), so every index below is at most
     // `(nx − 1) + (ny − 1) nx + (nz − 1) nx ny < nx ny nz`, the length (`LatticeValues::new`).
     let at = |i: usize| unsafe { *v.values.get_unchecked(i) };
     let row = |r: usize| ax.w[0] * at(r) + ax.w[1] * at(r + dx);

@@ -133,9 +133,14 @@ struct Part<'a>(LatticeValues<'a>);
 
 impl Part<'_> {
     /// The interpolation at `st` on a lattice with offsets `(HX, HY, HZ)`.
+    ///
+    /// # Safety
+    /// The part is the `(HX, HY, HZ)` lattice of the grid `st` was built for
+    /// ([`PointStencil::interpolate_on_unchecked`]); [`VelocitySampler::new`] checks the
+    /// lattices once and [`VelocitySampler::at`] the stencil's grid once per point.
     #[inline(always)]
-    fn at<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &PointStencil) -> f64 {
-        st.interpolate_on::<HX, HY, HZ>(self.0)
+    unsafe fn at<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &PointStencil) -> f64 {
+        unsafe { st.interpolate_on_unchecked::<HX, HY, HZ>(self.0) }
     }
 }
 
@@ -172,6 +177,14 @@ impl<'a> VelocitySampler<'a> {
                 Storage::Corner(_) => [false; 3],
             };
             assert_eq!(c.lattice.half, expect, "velocity sampler: lattice offsets of {:?}", c.storage);
+            // The shape `at`'s unchecked interpolations rely on (the grid's lattice).
+            let n = dims.n();
+            assert_eq!(
+                part.0.shape(),
+                [0, 1, 2].map(|d| n[d] + 1 - usize::from(expect[d])),
+                "velocity sampler: lattice shape of {:?}",
+                c.storage
+            );
         }
         s
     }
@@ -181,23 +194,30 @@ impl<'a> VelocitySampler<'a> {
     /// Velocity at the point of `st` (m/s): per component the face interpolation, or the mean
     /// of the face, the two edge and (27-point) the corner interpolations, summed in that
     /// order.
+    ///
+    /// Panics if `st` was built for another grid.
     #[inline(always)]
     pub fn at(&self, st: &PointStencil) -> [f64; 3] {
+        assert!(st.grid() == self.dims.n(), "velocity sampler: a point stencil of a {:?} grid on a {:?} one", st.grid(), self.dims.n());
+        // SAFETY (every `at` below): each part is the lattice of `self.dims` with the offsets
+        // named (checked in `new`), and `st` was built for that grid (checked above).
         let [fx, fy, fz] = &self.faces;
-        let u = [fx.at::<0, 1, 1>(st), fy.at::<1, 0, 1>(st), fz.at::<1, 1, 0>(st)];
+        let u = unsafe { [fx.at::<0, 1, 1>(st), fy.at::<1, 0, 1>(st), fz.at::<1, 1, 0>(st)] };
         if self.layout == Layout::Faces {
             return u;
         }
         let e = &self.edges;
-        let mut s = [
-            u[0] + e[2].at::<0, 1, 0>(st) + e[4].at::<0, 0, 1>(st),
-            u[1] + e[0].at::<1, 0, 0>(st) + e[5].at::<0, 0, 1>(st),
-            u[2] + e[1].at::<1, 0, 0>(st) + e[3].at::<0, 1, 0>(st),
-        ];
+        let mut s = unsafe {
+            [
+                u[0] + e[2].at::<0, 1, 0>(st) + e[4].at::<0, 0, 1>(st),
+                u[1] + e[0].at::<1, 0, 0>(st) + e[5].at::<0, 0, 1>(st),
+                u[2] + e[1].at::<1, 0, 0>(st) + e[3].at::<0, 1, 0>(st),
+            ]
+        };
         // The mean is a multiply: a division here was the loop's longest latency.
         let inv = if self.layout == Layout::FacesEdgesCorners {
             for (a, c) in self.corners.iter().enumerate() {
-                s[a] += c.at::<0, 0, 0>(st);
+                s[a] += unsafe { c.at::<0, 0, 0>(st) };
             }
             0.25
         } else {
