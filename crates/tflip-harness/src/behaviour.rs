@@ -10,7 +10,7 @@ use crate::runner;
 use crate::HarnessError;
 use std::path::Path;
 pub use tflip_sim::advection::Reading;
-use tflip_sim::particles::{cell_of, Particles};
+use tflip_sim::particles::{cell_index_of, cell_of, Particles};
 use tflip_sim::SimState;
 
 /// One measured statement of chapter 5.
@@ -598,7 +598,7 @@ pub fn comparison_rows(face: &ComparisonRun, edge: &ComparisonRun, frames: usize
 
 /// Whether the cell under a particle carries a tensor other than the identity.
 fn in_field(s: &SimState, x: &[f64; 3]) -> bool {
-    s.classes.dims.try_index(cell_of(*x, s.classes.dims.h)).is_some_and(|i| !s.tensors.tensors[i].is_identity())
+    cell_index_of(&s.classes.dims, *x).is_some_and(|i| !s.tensors.tensors[i].is_identity())
 }
 
 /// 5.1.4, the isotropic field with tubes (Figures 14–15): the fluid enters the unit tubes more
@@ -753,7 +753,7 @@ pub fn mean_vorticity(p: &Particles, dims: tflip_grid::GridDims) -> f64 {
     let mut sum = vec![[0.0f64; 3]; n];
     let mut count = vec![0u32; n];
     for (x, v) in p.x.iter().zip(&p.v) {
-        if let Some(i) = dims.try_index(cell_of(*x, dims.h)) {
+        if let Some(i) = cell_index_of(&dims, *x) {
             for a in 0..3 {
                 sum[i][a] += v[a];
             }
