@@ -4,8 +4,7 @@
 //! G2P, the cell sort keeping every particle, and the same bits for any thread count.
 mod common;
 use common::Rng;
-use tflip::grid::PointStencil;
-use tflip::grid::{Axis, GridDims, Layout, StaggeredVelocity};
+use tflip::grid::{Axis, GridDims, Layout, PointStencil, StaggeredVelocity};
 use tflip::sim::particles::{bin_of, sort_by_cell, Particles};
 use tflip::sim::transfer::{grid_to_particles, particles_to_grid, sample_velocity, VelocitySampler};
 

@@ -110,8 +110,13 @@ impl Lattice {
     /// The lattice with offset ½ on the axes marked `half`.
     #[inline]
     pub fn new(dims: &GridDims, half: [bool; 3]) -> Self {
-        let n = dims.n();
-        Lattice { shape: [0, 1, 2].map(|d| n[d] + (!half[d]) as usize), half, h: dims.h }
+        Lattice { shape: Self::shape_on(dims.n(), half), half, h: dims.h }
+    }
+    /// Samples per axis of the lattice with offset ½ on the axes marked `half`, on a grid of
+    /// `n` cells per axis: `n + 1` along an offset-0 axis, `n` along a half-offset one.
+    #[inline(always)]
+    pub fn shape_on(n: [usize; 3], half: [bool; 3]) -> [usize; 3] {
+        [0, 1, 2].map(|d| n[d] + (!half[d]) as usize)
     }
     /// Cell centres.
     #[inline]
@@ -330,11 +335,11 @@ impl PointStencil {
     ///
     /// # Safety
     /// `v` must be the lattice with offsets `(HX, HY, HZ)` of the grid in
-    /// [`Self::grid`]: `v`'s shape is `grid[d] + 1 − H_d` on every axis d. The stencil's
+    /// [`Self::grid`]: `v`'s shape is [`Lattice::shape_on`] of them. The stencil's
     /// indices on that lattice are then inside it ([`AxisWeights`] clamps them to it).
     #[inline(always)]
     pub unsafe fn interpolate_on_unchecked<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> f64 {
-        debug_assert_eq!(v.shape, [self.grid[0] + 1 - HX, self.grid[1] + 1 - HY, self.grid[2] + 1 - HZ]);
+        debug_assert_eq!(v.shape, Lattice::shape_on(self.grid, [HX == 1, HY == 1, HZ == 1]));
         // SAFETY: the caller's contract gives `idx[1] < shape` on every axis (see `of`'s
         // `last`: n for an offset-0 axis, n − 1 for a half-offset one).
         unsafe { trilinear_in_bounds([&self.axes[0][HX], &self.axes[1][HY], &self.axes[2][HZ]], v) }

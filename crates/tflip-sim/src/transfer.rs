@@ -178,13 +178,7 @@ impl<'a> VelocitySampler<'a> {
             };
             assert_eq!(c.lattice.half, expect, "velocity sampler: lattice offsets of {:?}", c.storage);
             // The shape `at`'s unchecked interpolations rely on (the grid's lattice).
-            let n = dims.n();
-            assert_eq!(
-                part.0.shape(),
-                [0, 1, 2].map(|d| n[d] + 1 - usize::from(expect[d])),
-                "velocity sampler: lattice shape of {:?}",
-                c.storage
-            );
+            assert_eq!(part.0.shape(), Lattice::shape_on(dims.n(), expect), "velocity sampler: lattice shape of {:?}", c.storage);
         }
         s
     }
