@@ -48,10 +48,11 @@ fn iterative_solvers_agree_with_lu() {
     let rotated = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
     let aligned = TensorField::from_fn(dims, |_| rng.diagonal(0.01, 6.0));
     // Unsymmetric systems: BiCGSTAB only.
-    check_against_lu("face-edge rotated", &system(Method::FaceEdge, &rotated, dims), &[SolverKind::BicgstabIlu0]);
-    check_against_lu("face axis-aligned", &system(Method::FACE, &aligned, dims), &[SolverKind::BicgstabIlu0]);
+    let bicgstab = [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0];
+    check_against_lu("face-edge rotated", &system(Method::FaceEdge, &rotated, dims), &bicgstab);
+    check_against_lu("face axis-aligned", &system(Method::FACE, &aligned, dims), &bicgstab);
     // Symmetric positive definite systems: all of them.
-    let all = [SolverKind::BicgstabIlu0, SolverKind::PcgIc0, SolverKind::PcgJacobi];
+    let all = [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0, SolverKind::PcgIc0, SolverKind::PcgJacobi];
     check_against_lu("face-edge axis-aligned", &system(Method::FaceEdge, &aligned, dims), &all);
     check_against_lu("faces-only axis-aligned", &system(Method::FacesOnly, &aligned, dims), &all);
     check_against_lu("isotropic", &system(Method::Isotropic, &rotated, dims), &all);
@@ -62,7 +63,7 @@ fn too_few_iterations_is_no_convergence() {
     let dims = GridDims::new([10, 10, 10], 1.0);
     let a = system(Method::FaceEdge, &TensorField::identity(dims), dims);
     let b = rhs(a.nrows, 5);
-    for k in [SolverKind::BicgstabIlu0, SolverKind::PcgIc0, SolverKind::PcgJacobi] {
+    for k in [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0, SolverKind::PcgIc0, SolverKind::PcgJacobi] {
         let mut x = vec![0.0; a.nrows];
         match k.build(SolverParams { rel_tol: 1e-12, max_iters: 2 }).solve(&a, &b, &mut x) {
             Err(SolveError::NoConvergence { iterations, rel_residual, .. }) => {
@@ -123,7 +124,11 @@ fn dimension_mismatch_is_reported() {
 fn warm_start_reaches_the_same_solution_with_fewer_iterations() {
     let dims = GridDims::new([12, 12, 12], 1.0);
     let field = TensorField::identity(dims);
-    for (method, kind) in [(Method::FaceEdge, SolverKind::BicgstabIlu0), (Method::Isotropic, SolverKind::PcgIc0)] {
+    for (method, kind) in [
+        (Method::FaceEdge, SolverKind::BicgstabIlu0),
+        (Method::FaceEdge, SolverKind::BicgstabMilu0),
+        (Method::Isotropic, SolverKind::PcgIc0),
+    ] {
         let a = system(method, &field, dims);
         let b = rhs(a.nrows, 5);
         let s = kind.build(SolverParams { rel_tol: 1e-10, max_iters: 5000 });
@@ -239,4 +244,33 @@ fn amg_iterations_stay_nearly_flat_as_the_grid_is_refined() {
         assert!(amg[2] <= 25, "{name}: {} AMG iterations at 48³ ({amg:?})", amg[2]);
         assert!(amg[2] as f64 <= 1.5 * amg[0] as f64, "{name}: AMG iterations grow with the grid: {amg:?}");
     }
+}
+
+/// MILU(0) against ILU(0) under refinement (12³ → 24³, BiCGSTAB to 1e-10 from zero). On the
+/// 7-point Laplacian, an M-matrix, the modified factorization lowers the preconditioned
+/// condition number from O(h⁻²) to O(h⁻¹) (Gustafsson 1978): fewer iterations, and a count
+/// that grows more slowly as the grid is refined. On a strongly anisotropic face + edge
+/// system (uniform planar λ3 = 1e-3) moving nearly all of the dropped fill (τ → 1) costs
+/// more iterations than ILU(0) (τ = 0.97: 303 against 199 at 24³); τ = 0.9 must not.
+#[test]
+fn milu_needs_fewer_iterations_than_ilu_and_they_grow_more_slowly_with_the_grid() {
+    let iterations = |n: usize, method: Method, field: &dyn Fn(GridDims) -> TensorField, kind: SolverKind| {
+        let dims = GridDims::new([n, n, n], 1.0);
+        let a = assemble(method, &OpContext::new(&box_classes(dims, n as i64 - 2), &field(dims))).matrix;
+        let b = rhs(a.nrows, 3);
+        let mut x = vec![0.0; a.nrows];
+        kind.build(SolverParams { rel_tol: 1e-10, max_iters: 5000 }).solve(&a, &b, &mut x).unwrap().iterations as f64
+    };
+    let identity = |d: GridDims| TensorField::identity(d);
+    let its = |n, k| iterations(n, Method::Isotropic, &identity, k);
+    let (ilu, milu) = ([12, 24].map(|n| its(n, SolverKind::BicgstabIlu0)), [12, 24].map(|n| its(n, SolverKind::BicgstabMilu0)));
+    assert!(milu[1] < ilu[1], "7-point 24³: MILU(0) {} iterations, ILU(0) {}", milu[1], ilu[1]);
+    let growth = |c: [f64; 2]| c[1] / c[0];
+    assert!(growth(milu) < growth(ilu), "growth 12³ → 24³: MILU(0) {milu:?}, ILU(0) {ilu:?}");
+    let planar = |d: GridDims| TensorField::uniform(d, common::eig([1.0, 1.0, 1e-3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
+    let (i, m) = (
+        iterations(24, Method::FaceEdge, &planar, SolverKind::BicgstabIlu0),
+        iterations(24, Method::FaceEdge, &planar, SolverKind::BicgstabMilu0),
+    );
+    assert!(m <= i, "face + edge planar 24³: MILU(0) {m} iterations, ILU(0) {i}");
 }

@@ -3,7 +3,8 @@ use crate::csr::CsrMatrix;
 use crate::error::SolveError;
 
 /// ILU(0): `A ≈ L U` with `L` unit lower and `U` upper triangular on the pattern of `A`
-/// (IKJ elimination in f64).
+/// (IKJ elimination in f64) — or MILU(0) ([`Ilu0::modified`]), the same with the dropped
+/// fill-in moved to the diagonal.
 ///
 /// The factors are stored compactly for the triangular solves, which are serial and
 /// memory-bound: u32 column indices, f32 off-diagonal values, f64 inverse pivots. The
@@ -22,40 +23,35 @@ pub struct Ilu0 {
     inv_diag: Vec<f64>,
 }
 
+/// MILU(0)'s share of the dropped fill-in moved to the pivot (Gustafsson 1978 moves all of
+/// it; Bridson's MIC(0) for fluids 0.97). Measured (docs/deviations.md S20): on the
+/// simulator's systems the counts are flat over τ = 0.85–0.99, but on a strongly anisotropic
+/// face + edge system (uniform planar λ3 = 1e-3, 24³) τ = 0.97 needs 303 BiCGSTAB iterations
+/// against ILU(0)'s 199 while τ = 0.9 needs 134; 0.9 is never worse than ILU(0) on any
+/// system tried.
+pub const MILU_TAU: f64 = 0.9;
+/// A modified pivot below this fraction of the unmodified one is not used: that row keeps
+/// its ILU(0) pivot (the face method's matrices have positive off-diagonals, where the
+/// dropped fill can cancel the pivot).
+pub const MILU_SAFEGUARD: f64 = 0.25;
+
 impl Ilu0 {
     pub fn new(a: &CsrMatrix) -> Result<Ilu0, SolveError> {
+        Self::compact(a, eliminate(a, 0.0)?)
+    }
+
+    /// MILU(0) (Gustafsson 1978): each row's fill-in that ILU(0) drops (the products
+    /// `l_ik u_kj` at columns outside the pattern) is subtracted, times [`MILU_TAU`], from the
+    /// row's pivot, so that `L U` keeps `A`'s row sums (exactly for τ = 1) — the smooth error
+    /// modes ILU(0) resolves worst. For an M-matrix this lowers the preconditioned condition
+    /// number from O(h⁻²) to O(h⁻¹). A modified pivot below [`MILU_SAFEGUARD`] of the
+    /// unmodified one is not used.
+    pub fn modified(a: &CsrMatrix) -> Result<Ilu0, SolveError> {
+        Self::compact(a, eliminate(a, MILU_TAU)?)
+    }
+
+    fn compact(a: &CsrMatrix, (lu, diag): (CsrMatrix, Vec<usize>)) -> Result<Ilu0, SolveError> {
         let n = a.nrows;
-        let mut lu = a.clone();
-        let diag = diagonal_positions(a)?;
-        let mut marker = vec![usize::MAX; n];
-        for i in 0..n {
-            let (start, end) = (lu.row_ptr[i], lu.row_ptr[i + 1]);
-            for p in start..end {
-                marker[lu.col_idx[p]] = p;
-            }
-            for p in start..end {
-                let k = lu.col_idx[p];
-                if k >= i {
-                    break;
-                }
-                let pivot = lu.vals[diag[k]];
-                let lik = lu.vals[p] / pivot;
-                lu.vals[p] = lik;
-                for q in diag[k] + 1..lu.row_ptr[k + 1] {
-                    let m = marker[lu.col_idx[q]];
-                    if m != usize::MAX {
-                        lu.vals[m] -= lik * lu.vals[q];
-                    }
-                }
-            }
-            for p in start..end {
-                marker[lu.col_idx[p]] = usize::MAX;
-            }
-            let d = lu.vals[diag[i]];
-            if d == 0.0 || !d.is_finite() {
-                return Err(SolveError::Factorization(format!("ILU(0) pivot {d} in row {i}")));
-            }
-        }
         if lu.nnz() >= u32::MAX as usize {
             return Err(SolveError::Dimension("ILU(0): more than 2³² non-zeros".into()));
         }
@@ -178,6 +174,55 @@ impl Ic0 {
     }
 }
 
+/// The IKJ elimination on `a`'s pattern: `L` (unit, strictly lower part) and `U` in one
+/// matrix, with the position of each row's diagonal. `tau` > 0 moves that share of the
+/// dropped fill-in to the pivot (MILU(0), [`Ilu0::modified`]); 0 is ILU(0).
+fn eliminate(a: &CsrMatrix, tau: f64) -> Result<(CsrMatrix, Vec<usize>), SolveError> {
+    let n = a.nrows;
+    let mut lu = a.clone();
+    let diag = diagonal_positions(a)?;
+    let mut marker = vec![usize::MAX; n];
+    for i in 0..n {
+        let (start, end) = (lu.row_ptr[i], lu.row_ptr[i + 1]);
+        for p in start..end {
+            marker[lu.col_idx[p]] = p;
+        }
+        let mut dropped = 0.0;
+        for p in start..end {
+            let k = lu.col_idx[p];
+            if k >= i {
+                break;
+            }
+            let pivot = lu.vals[diag[k]];
+            let lik = lu.vals[p] / pivot;
+            lu.vals[p] = lik;
+            for q in diag[k] + 1..lu.row_ptr[k + 1] {
+                let m = marker[lu.col_idx[q]];
+                if m != usize::MAX {
+                    lu.vals[m] -= lik * lu.vals[q];
+                } else {
+                    dropped += lik * lu.vals[q];
+                }
+            }
+        }
+        for p in start..end {
+            marker[lu.col_idx[p]] = usize::MAX;
+        }
+        if tau != 0.0 {
+            let (plain, modified) = (lu.vals[diag[i]], lu.vals[diag[i]] - tau * dropped);
+            if modified.abs() >= MILU_SAFEGUARD * plain.abs() {
+                lu.vals[diag[i]] = modified;
+            }
+        }
+        let d = lu.vals[diag[i]];
+        if d == 0.0 || !d.is_finite() {
+            let name = if tau != 0.0 { "MILU(0)" } else { "ILU(0)" };
+            return Err(SolveError::Factorization(format!("{name} pivot {d} in row {i}")));
+        }
+    }
+    Ok((lu, diag))
+}
+
 fn diagonal_positions(a: &CsrMatrix) -> Result<Vec<usize>, SolveError> {
     (0..a.nrows)
         .map(|i| {
@@ -185,4 +230,67 @@ fn diagonal_positions(a: &CsrMatrix) -> Result<Vec<usize>, SolveError> {
             c.binary_search(&i).map(|p| a.row_ptr[i] + p).map_err(|_| SolveError::Factorization(format!("row {i} has no diagonal entry")))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 7-point Laplacian on an `m³` box with Dirichlet walls (an M-matrix).
+    fn poisson(m: usize) -> CsrMatrix {
+        let idx = |i: usize, j: usize, k: usize| (k * m + j) * m + i;
+        let mut rows = Vec::new();
+        for k in 0..m {
+            for j in 0..m {
+                for i in 0..m {
+                    let mut r = vec![(idx(i, j, k), 6.0)];
+                    let mut nb = |c: Option<usize>| r.extend(c.map(|c| (c, -1.0)));
+                    nb(i.checked_sub(1).map(|i| idx(i, j, k)));
+                    nb((i + 1 < m).then(|| idx(i + 1, j, k)));
+                    nb(j.checked_sub(1).map(|j| idx(i, j, k)));
+                    nb((j + 1 < m).then(|| idx(i, j + 1, k)));
+                    nb(k.checked_sub(1).map(|k| idx(i, j, k)));
+                    nb((k + 1 < m).then(|| idx(i, j, k + 1)));
+                    rows.push(r);
+                }
+            }
+        }
+        CsrMatrix::from_rows(m * m * m, rows)
+    }
+
+    /// `(L U) 1` from the elimination's f64 factors.
+    fn lu_row_sums((lu, diag): &(CsrMatrix, Vec<usize>)) -> Vec<f64> {
+        let n = lu.nrows;
+        let u1: Vec<f64> = (0..n).map(|i| lu.vals[diag[i]..lu.row_ptr[i + 1]].iter().sum()).collect();
+        (0..n).map(|i| u1[i] + (lu.row_ptr[i]..diag[i]).map(|p| lu.vals[p] * u1[lu.col_idx[p]]).sum::<f64>()).collect()
+    }
+
+    /// MILU(0)'s defining property: with all the dropped fill moved to the pivot (τ = 1),
+    /// `L U` has `A`'s row sums; ILU(0), which drops it, does not.
+    #[test]
+    fn milu_keeps_the_row_sums_that_ilu_drops() {
+        let a = poisson(6);
+        let mut a1 = vec![0.0; a.nrows];
+        a.mul_vec(&vec![1.0; a.nrows], &mut a1);
+        let worst = |f: &(CsrMatrix, Vec<usize>)| lu_row_sums(f).iter().zip(&a1).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let milu = worst(&eliminate(&a, 1.0).unwrap());
+        let ilu = worst(&eliminate(&a, 0.0).unwrap());
+        assert!(milu < 1e-12, "MILU(0) row sums off by {milu:e}");
+        assert!(ilu > 0.01, "ILU(0) row sums off by only {ilu:e}");
+    }
+
+    /// The safeguard: a row whose dropped fill would all but cancel its pivot keeps the
+    /// ILU(0) pivot instead of a near-zero one.
+    #[test]
+    fn milu_keeps_the_plain_pivot_where_the_modified_one_would_vanish() {
+        // Row 2 = (1, 0, 1) eliminates with l_20 = 1; row 0's u_01 = c lands at (2, 1),
+        // outside row 2's pattern: dropped fill c, modified pivot 1 − τ c.
+        let pivot = |c: f64| {
+            let rows = vec![vec![(0, 1.0), (1, c), (2, 0.0)], vec![(1, 1.0)], vec![(0, 1.0), (2, 1.0)]];
+            let (lu, diag) = eliminate(&CsrMatrix::from_rows(3, rows), MILU_TAU).unwrap();
+            lu.vals[diag[2]]
+        };
+        assert_eq!(pivot(0.5), 1.0 - MILU_TAU * 0.5, "0.515 ≥ 0.25 of the plain pivot: used");
+        assert_eq!(pivot(0.9), 1.0, "0.127 < 0.25 of the plain pivot: not used");
+    }
 }

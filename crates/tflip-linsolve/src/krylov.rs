@@ -11,11 +11,13 @@ use crate::{LinearSolver, SolverParams};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BicgstabPreconditioner {
     Ilu0,
+    /// Modified ILU(0) ([`Ilu0::modified`]): the dropped fill-in moved to the diagonal.
+    Milu0,
     /// One smoothed-aggregation V-cycle ([`Amg`]).
     Amg,
 }
 
-/// BiCGSTAB (van der Vorst 1992) with ILU(0) or AMG right preconditioning.
+/// BiCGSTAB (van der Vorst 1992) with ILU(0), MILU(0) or AMG right preconditioning.
 ///
 /// Converged means the recurrence residual reached the tolerance *and* the true residual
 /// `‖b − Ax‖/‖b‖` does too; if only the first holds the iteration restarts from the true
@@ -29,6 +31,7 @@ impl LinearSolver for Bicgstab {
     fn name(&self) -> &'static str {
         match self.precond {
             BicgstabPreconditioner::Ilu0 => "bicgstab-ilu0",
+            BicgstabPreconditioner::Milu0 => "bicgstab-milu0",
             BicgstabPreconditioner::Amg => "bicgstab-amg",
         }
     }
@@ -51,6 +54,7 @@ impl Bicgstab {
         }
         let mut m = match self.precond {
             BicgstabPreconditioner::Ilu0 => Prec::Ilu0(Ilu0::new(a)?),
+            BicgstabPreconditioner::Milu0 => Prec::Ilu0(Ilu0::modified(a)?),
             BicgstabPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
         };
         let tol = self.params.rel_tol;

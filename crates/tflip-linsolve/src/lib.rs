@@ -19,7 +19,7 @@ mod reference;
 pub use amg::Amg;
 pub use csr::CsrMatrix;
 pub use error::{SolveError, SolveInfo};
-pub use ilu::{Ic0, Ilu0};
+pub use ilu::{Ic0, Ilu0, MILU_SAFEGUARD, MILU_TAU};
 pub use kernels::{dot, norm2};
 pub use krylov::{Bicgstab, BicgstabPreconditioner, Pcg, PcgPreconditioner};
 pub use lu::{LuFactors, SparseLu};
@@ -60,6 +60,9 @@ pub trait LinearSolver: Send + Sync {
 pub enum SolverKind {
     /// BiCGSTAB with ILU(0) right preconditioning (the thesis's choice; any matrix).
     BicgstabIlu0,
+    /// BiCGSTAB with modified ILU(0) (MILU(0), Gustafsson 1978): the fill-in ILU(0) drops
+    /// moved to the diagonal; any matrix. The scenes' default (docs/deviations.md S20).
+    BicgstabMilu0,
     /// faer's sparse LU with partial pivoting (direct reference; small systems).
     SparseLu,
     /// Conjugate gradients with IC(0) (symmetric positive definite systems only).
@@ -75,8 +78,9 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
-    pub const ALL: [SolverKind; 6] = [
+    pub const ALL: [SolverKind; 7] = [
         SolverKind::BicgstabIlu0,
+        SolverKind::BicgstabMilu0,
         SolverKind::SparseLu,
         SolverKind::PcgIc0,
         SolverKind::PcgJacobi,
@@ -86,6 +90,7 @@ impl SolverKind {
     pub fn build(self, params: SolverParams) -> Box<dyn LinearSolver> {
         match self {
             SolverKind::BicgstabIlu0 => Box::new(Bicgstab { params, precond: BicgstabPreconditioner::Ilu0 }),
+            SolverKind::BicgstabMilu0 => Box::new(Bicgstab { params, precond: BicgstabPreconditioner::Milu0 }),
             SolverKind::BicgstabAmg => Box::new(Bicgstab { params, precond: BicgstabPreconditioner::Amg }),
             SolverKind::PcgAmg => Box::new(Pcg { params, precond: PcgPreconditioner::Amg }),
             SolverKind::SparseLu => Box::new(SparseLu),
@@ -96,6 +101,7 @@ impl SolverKind {
     pub fn name(self) -> &'static str {
         match self {
             SolverKind::BicgstabIlu0 => "bicgstab-ilu0",
+            SolverKind::BicgstabMilu0 => "bicgstab-milu0",
             SolverKind::SparseLu => "sparse-lu",
             SolverKind::PcgIc0 => "pcg-ic0",
             SolverKind::PcgJacobi => "pcg-jacobi",
@@ -125,7 +131,9 @@ impl std::str::FromStr for SolverKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         SolverKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| {
-            format!("unknown solver '{s}' (expected bicgstab-ilu0, bicgstab-amg, sparse-lu, pcg-ic0, pcg-jacobi or pcg-amg)")
+            format!(
+                "unknown solver '{s}' (expected bicgstab-ilu0, bicgstab-milu0, bicgstab-amg, sparse-lu, pcg-ic0, pcg-jacobi or pcg-amg)"
+            )
         })
     }
 }

@@ -223,7 +223,7 @@ fn alpha() -> f64 {
     0.05
 }
 fn bicgstab() -> SolverKind {
-    SolverKind::BicgstabIlu0
+    SolverKind::BicgstabMilu0
 }
 fn tol() -> f64 {
     1e-10
