@@ -52,7 +52,7 @@ fn iterative_solvers_agree_with_lu() {
     check_against_lu("face-edge rotated", &system(Method::FaceEdge, &rotated, dims), &bicgstab);
     check_against_lu("face axis-aligned", &system(Method::FACE, &aligned, dims), &bicgstab);
     // Symmetric positive definite systems: all of them.
-    let all = [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0, SolverKind::PcgIc0, SolverKind::PcgJacobi];
+    let all = [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0, SolverKind::PcgIc0, SolverKind::PcgJacobi, SolverKind::PcgMilu0];
     check_against_lu("face-edge axis-aligned", &system(Method::FaceEdge, &aligned, dims), &all);
     check_against_lu("faces-only axis-aligned", &system(Method::FacesOnly, &aligned, dims), &all);
     check_against_lu("isotropic", &system(Method::Isotropic, &rotated, dims), &all);
@@ -63,7 +63,7 @@ fn too_few_iterations_is_no_convergence() {
     let dims = GridDims::new([10, 10, 10], 1.0);
     let a = system(Method::FaceEdge, &TensorField::identity(dims), dims);
     let b = rhs(a.nrows, 5);
-    for k in [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0, SolverKind::PcgIc0, SolverKind::PcgJacobi] {
+    for k in [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0, SolverKind::PcgIc0, SolverKind::PcgJacobi, SolverKind::PcgMilu0] {
         let mut x = vec![0.0; a.nrows];
         match k.build(SolverParams { rel_tol: 1e-12, max_iters: 2 }).solve(&a, &b, &mut x) {
             Err(SolveError::NoConvergence { iterations, rel_residual, .. }) => {
@@ -83,7 +83,7 @@ fn pcg_on_an_indefinite_system_fails_loudly() {
     let t = common::eig([1.0, 0.01, 0.01], [r, r, 0.0], [0.0, 0.0, 1.0]);
     let a = system(Method::FACE, &TensorField::uniform(dims, t), dims);
     let b = rhs(a.nrows, 3);
-    for k in [SolverKind::PcgIc0, SolverKind::PcgJacobi] {
+    for k in [SolverKind::PcgIc0, SolverKind::PcgJacobi, SolverKind::PcgMilu0] {
         let mut x = vec![0.0; a.nrows];
         let out = k.build(SolverParams { rel_tol: 1e-10, max_iters: 3000 }).solve(&a, &b, &mut x);
         match out {

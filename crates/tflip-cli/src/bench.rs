@@ -19,7 +19,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "face-edge,faces-only,face,isotropic")]
     methods: Vec<Method>,
     /// Solvers.
-    #[arg(long, value_delimiter = ',', default_value = "bicgstab-ilu0,pcg-ic0,pcg-jacobi,sparse-lu")]
+    #[arg(long, value_delimiter = ',', default_value = "bicgstab-ilu0,bicgstab-milu0,pcg-ic0,pcg-milu0,pcg-jacobi,sparse-lu")]
     solvers: Vec<SolverKind>,
     /// Relative residual tolerance of the iterative solvers.
     #[arg(long, default_value_t = 1e-10)]

@@ -13,7 +13,7 @@ pub struct BenchSystemArgs {
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
     /// tflip solvers to run (SPD-only solvers are skipped on unsymmetric matrices).
-    #[arg(long, value_delimiter = ',', default_value = "bicgstab-ilu0,bicgstab-amg,pcg-ic0,pcg-amg")]
+    #[arg(long, value_delimiter = ',', default_value = "bicgstab-ilu0,bicgstab-milu0,bicgstab-amg,pcg-ic0,pcg-milu0,pcg-amg")]
     solvers: Vec<SolverKind>,
     #[arg(long, default_value_t = 1e-10)]
     tol: f64,

@@ -134,6 +134,10 @@ impl Bicgstab {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PcgPreconditioner {
     Ic0,
+    /// MILU(0) ([`Ilu0::modified`]): for a symmetric matrix the elimination gives `L D Lᵀ`
+    /// (the modified pivots are `D`), i.e. MIC(0), up to the f32 rounding of the stored
+    /// factors.
+    Milu0,
     Jacobi,
     /// One smoothed-aggregation V-cycle ([`Amg`]; symmetric for a symmetric matrix).
     Amg,
@@ -181,6 +185,7 @@ impl LinearSolver for Pcg {
     fn name(&self) -> &'static str {
         match self.precond {
             PcgPreconditioner::Ic0 => "pcg-ic0",
+            PcgPreconditioner::Milu0 => "pcg-milu0",
             PcgPreconditioner::Jacobi => "pcg-jacobi",
             PcgPreconditioner::Amg => "pcg-amg",
         }
@@ -204,6 +209,7 @@ impl Pcg {
         }
         let mut prec = match self.precond {
             PcgPreconditioner::Ic0 => Prec::Ic0(Ic0::new(a)?),
+            PcgPreconditioner::Milu0 => Prec::Ilu0(Ilu0::modified(a)?),
             PcgPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
             PcgPreconditioner::Jacobi => {
                 let d = a.diagonal();

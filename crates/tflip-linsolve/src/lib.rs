@@ -69,6 +69,9 @@ pub enum SolverKind {
     PcgIc0,
     /// Conjugate gradients with Jacobi (symmetric positive definite systems only).
     PcgJacobi,
+    /// Conjugate gradients with MILU(0), which for a symmetric matrix is MIC(0) (symmetric
+    /// positive definite systems only).
+    PcgMilu0,
     /// BiCGSTAB with one smoothed-aggregation AMG V-cycle per preconditioner application
     /// (any matrix with a positive diagonal).
     BicgstabAmg,
@@ -78,12 +81,13 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
-    pub const ALL: [SolverKind; 7] = [
+    pub const ALL: [SolverKind; 8] = [
         SolverKind::BicgstabIlu0,
         SolverKind::BicgstabMilu0,
         SolverKind::SparseLu,
         SolverKind::PcgIc0,
         SolverKind::PcgJacobi,
+        SolverKind::PcgMilu0,
         SolverKind::BicgstabAmg,
         SolverKind::PcgAmg,
     ];
@@ -96,6 +100,7 @@ impl SolverKind {
             SolverKind::SparseLu => Box::new(SparseLu),
             SolverKind::PcgIc0 => Box::new(Pcg { params, precond: PcgPreconditioner::Ic0 }),
             SolverKind::PcgJacobi => Box::new(Pcg { params, precond: PcgPreconditioner::Jacobi }),
+            SolverKind::PcgMilu0 => Box::new(Pcg { params, precond: PcgPreconditioner::Milu0 }),
         }
     }
     pub fn name(self) -> &'static str {
@@ -105,13 +110,14 @@ impl SolverKind {
             SolverKind::SparseLu => "sparse-lu",
             SolverKind::PcgIc0 => "pcg-ic0",
             SolverKind::PcgJacobi => "pcg-jacobi",
+            SolverKind::PcgMilu0 => "pcg-milu0",
             SolverKind::BicgstabAmg => "bicgstab-amg",
             SolverKind::PcgAmg => "pcg-amg",
         }
     }
     /// Whether the solver requires a symmetric positive definite matrix.
     pub fn needs_spd(self) -> bool {
-        matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi | SolverKind::PcgAmg)
+        matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi | SolverKind::PcgMilu0 | SolverKind::PcgAmg)
     }
 }
 
@@ -132,7 +138,7 @@ impl std::str::FromStr for SolverKind {
     fn from_str(s: &str) -> Result<Self, String> {
         SolverKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| {
             format!(
-                "unknown solver '{s}' (expected bicgstab-ilu0, bicgstab-milu0, bicgstab-amg, sparse-lu, pcg-ic0, pcg-jacobi or pcg-amg)"
+                "unknown solver '{s}' (expected bicgstab-ilu0, bicgstab-milu0, bicgstab-amg, sparse-lu, pcg-ic0, pcg-jacobi, pcg-milu0 or pcg-amg)"
             )
         })
     }
