@@ -5,7 +5,7 @@ use crate::error::{SolveError, SolveInfo};
 use crate::ilu::{Ic0, Ilu0};
 use crate::kernels::{all_finite, axpy, dot, norm2, zip3};
 use crate::{check_inputs, initial_residual};
-use crate::{LinearSolver, SolverParams};
+use crate::{LinearSolver, SolverKind, SolverParams};
 
 /// Preconditioner of [`Bicgstab`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,11 +29,13 @@ pub struct Bicgstab {
 
 impl LinearSolver for Bicgstab {
     fn name(&self) -> &'static str {
+        // The spelling is SolverKind's (one place).
         match self.precond {
-            BicgstabPreconditioner::Ilu0 => "bicgstab-ilu0",
-            BicgstabPreconditioner::Milu0 => "bicgstab-milu0",
-            BicgstabPreconditioner::Amg => "bicgstab-amg",
+            BicgstabPreconditioner::Ilu0 => SolverKind::BicgstabIlu0,
+            BicgstabPreconditioner::Milu0 => SolverKind::BicgstabMilu0,
+            BicgstabPreconditioner::Amg => SolverKind::BicgstabAmg,
         }
+        .name()
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
         self.run(a, b, x, false)
@@ -184,11 +186,12 @@ impl Prec {
 impl LinearSolver for Pcg {
     fn name(&self) -> &'static str {
         match self.precond {
-            PcgPreconditioner::Ic0 => "pcg-ic0",
-            PcgPreconditioner::Milu0 => "pcg-milu0",
-            PcgPreconditioner::Jacobi => "pcg-jacobi",
-            PcgPreconditioner::Amg => "pcg-amg",
+            PcgPreconditioner::Ic0 => SolverKind::PcgIc0,
+            PcgPreconditioner::Milu0 => SolverKind::PcgMilu0,
+            PcgPreconditioner::Jacobi => SolverKind::PcgJacobi,
+            PcgPreconditioner::Amg => SolverKind::PcgAmg,
         }
+        .name()
     }
     fn solve(&self, a: &CsrMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo, SolveError> {
         self.run(a, b, x, false)

@@ -182,3 +182,16 @@ pub(crate) fn initial_residual(a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bo
     }
     r
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A built solver reports its kind's spelling (what benchmark tables and errors print).
+    #[test]
+    fn every_built_solver_is_named_as_its_kind() {
+        for k in SolverKind::ALL {
+            assert_eq!(k.build(SolverParams::default()).name(), k.name());
+        }
+    }
+}
