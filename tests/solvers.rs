@@ -254,23 +254,22 @@ fn amg_iterations_stay_nearly_flat_as_the_grid_is_refined() {
 /// more iterations than ILU(0) (τ = 0.97: 303 against 199 at 24³); τ = 0.9 must not.
 #[test]
 fn milu_needs_fewer_iterations_than_ilu_and_they_grow_more_slowly_with_the_grid() {
-    let iterations = |n: usize, method: Method, field: &dyn Fn(GridDims) -> TensorField, kind: SolverKind| {
+    // (ILU(0), MILU(0)) iterations on one assembled system.
+    let iterations = |n: usize, method: Method, field: TensorField| {
         let dims = GridDims::new([n, n, n], 1.0);
-        let a = assemble(method, &OpContext::new(&box_classes(dims, n as i64 - 2), &field(dims))).matrix;
+        let a = assemble(method, &OpContext::new(&box_classes(dims, n as i64 - 2), &field)).matrix;
         let b = rhs(a.nrows, 3);
-        let mut x = vec![0.0; a.nrows];
-        kind.build(SolverParams { rel_tol: 1e-10, max_iters: 5000 }).solve(&a, &b, &mut x).unwrap().iterations as f64
+        [SolverKind::BicgstabIlu0, SolverKind::BicgstabMilu0].map(|kind| {
+            let mut x = vec![0.0; a.nrows];
+            kind.build(SolverParams { rel_tol: 1e-10, max_iters: 5000 }).solve(&a, &b, &mut x).unwrap().iterations as f64
+        })
     };
-    let identity = |d: GridDims| TensorField::identity(d);
-    let its = |n, k| iterations(n, Method::Isotropic, &identity, k);
-    let (ilu, milu) = ([12, 24].map(|n| its(n, SolverKind::BicgstabIlu0)), [12, 24].map(|n| its(n, SolverKind::BicgstabMilu0)));
+    let [c12, c24] = [12, 24].map(|n| iterations(n, Method::Isotropic, TensorField::identity(GridDims::new([n, n, n], 1.0))));
+    let (ilu, milu) = ([c12[0], c24[0]], [c12[1], c24[1]]);
     assert!(milu[1] < ilu[1], "7-point 24³: MILU(0) {} iterations, ILU(0) {}", milu[1], ilu[1]);
     let growth = |c: [f64; 2]| c[1] / c[0];
     assert!(growth(milu) < growth(ilu), "growth 12³ → 24³: MILU(0) {milu:?}, ILU(0) {ilu:?}");
-    let planar = |d: GridDims| TensorField::uniform(d, common::eig([1.0, 1.0, 1e-3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
-    let (i, m) = (
-        iterations(24, Method::FaceEdge, &planar, SolverKind::BicgstabIlu0),
-        iterations(24, Method::FaceEdge, &planar, SolverKind::BicgstabMilu0),
-    );
+    let planar = TensorField::uniform(GridDims::new([24, 24, 24], 1.0), common::eig([1.0, 1.0, 1e-3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]));
+    let [i, m] = iterations(24, Method::FaceEdge, planar);
     assert!(m <= i, "face + edge planar 24³: MILU(0) {m} iterations, ILU(0) {i}");
 }
