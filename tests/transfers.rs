@@ -352,24 +352,33 @@ fn classify_from_bins_equals_classify() {
     assert!(fluid > 20 && outside > 20, "the test must see fluid cells ({fluid}) and particles outside ({outside})");
 }
 
+/// P2G runs blocks of two cell planes, and splits a block's lattices between threads when
+/// that block holds most of a pass's particles. Particles spread over the grid (no split)
+/// and a flat layer in the bottom two planes (one block: split on 2 and 3 threads, not on
+/// 1) must give the same bits for any thread count.
 #[test]
 fn p2g_and_g2p_give_the_same_bits_for_1_2_and_3_threads() {
     let dims = GridDims::new([12, 10, 11], 0.3);
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
-            let mut p = random_particles(&dims, 20_000, 21);
-            let bins = sort_by_cell(&mut p, &dims);
-            let vel = particles_to_grid(&dims, &p, &bins, Layout::FacesEdges);
-            let saved = StaggeredVelocity::from_fn(dims, Layout::FacesEdges, |x, a| x[a.index()].sin());
-            grid_to_particles(&mut p, &vel, &saved, 0.05);
-            let mut bits: Vec<u64> = stored(&vel, Layout::FacesEdges).iter().flat_map(|v| v.iter().map(|x| x.to_bits())).collect();
-            bits.extend(p.v.iter().flatten().map(|x| x.to_bits()));
-            bits
-        })
-    };
-    let one = run(1);
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(3));
+    for flat in [false, true] {
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+                let mut p = random_particles(&dims, 20_000, 21);
+                if flat {
+                    p.x.iter_mut().for_each(|x| x[2] *= 2.0 / 11.0);
+                }
+                let bins = sort_by_cell(&mut p, &dims);
+                let vel = particles_to_grid(&dims, &p, &bins, Layout::FacesEdges);
+                let saved = StaggeredVelocity::from_fn(dims, Layout::FacesEdges, |x, a| x[a.index()].sin());
+                grid_to_particles(&mut p, &vel, &saved, 0.05);
+                let mut bits: Vec<u64> = stored(&vel, Layout::FacesEdges).iter().flat_map(|v| v.iter().map(|x| x.to_bits())).collect();
+                bits.extend(p.v.iter().flatten().map(|x| x.to_bits()));
+                bits
+            })
+        };
+        let one = run(1);
+        assert_eq!(one, run(2), "flat = {flat}");
+        assert_eq!(one, run(3), "flat = {flat}");
+    }
 }
 
 /// G2P reads the saved grid at every point of the new one: a saved grid without them is

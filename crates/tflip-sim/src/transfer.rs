@@ -18,7 +18,9 @@
 //! every lattice, so block `b` (cell planes `2b, 2b + 1`) writes sample planes
 //! `2b − 1 ..= 2b + 2` only: blocks of equal parity write disjoint plane ranges. The even
 //! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
-//! sorted order. Each sample therefore receives its contributions in an order fixed by the
+//! sorted order. A block holding most of a pass's particles (a flat fluid on the floor) has
+//! its lattices split between threads, each group accumulating the same particles in the
+//! same order on its own lattices. Each sample therefore receives its contributions in an order fixed by the
 //! particle order alone — the same bits for any thread count, and no atomics.
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
@@ -98,12 +100,40 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                 slab.push(chunk);
             }
         }
-        ids.into_par_iter().zip(slabs).for_each(|(b, mut slab)| {
+        // Tasks: a block's lattices in `groups` groups, each accumulating the block's particles
+        // on its own lattices (recomputing their stencils). When one block holds most of the
+        // pass's particles (a flat fluid on the floor fills one block)
+        // the lattices share the threads; a sample's contributions still come in the block's
+        // particle order, so the bits do not depend on the grouping.
+        let counts: Vec<usize> = ids.iter().map(|&b| bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny).len()).collect();
+        let (largest, total) = (counts.iter().copied().max().unwrap_or(0), counts.iter().sum::<usize>());
+        let threads = rayon::current_num_threads();
+        // Splitting costs every particle one stencil per group (≈ 1.3× the work measured on
+        // the pool scene, where the blocks are balanced): the lattices are split only as far
+        // as the largest block's share of the particles, rounded, keeps threads idle.
+        let groups = if total == 0 { 1 } else { ((2 * threads * largest + total) / (2 * total)).clamp(1, jobs.len()) };
+        let per = jobs.len().div_ceil(groups);
+        let tasks: Vec<(usize, usize, Vec<&mut [Acc]>)> = ids
+            .iter()
+            .zip(slabs)
+            .flat_map(|(&b, mut slab)| {
+                let mut out = Vec::with_capacity(groups);
+                let mut first = 0;
+                while !slab.is_empty() {
+                    let rest = slab.split_off(per.min(slab.len()));
+                    out.push((b, first, slab));
+                    first += per;
+                    slab = rest;
+                }
+                out
+            })
+            .collect();
+        tasks.into_par_iter().for_each(|(b, first, mut slab)| {
             let z0 = (2 * b).saturating_sub(1);
             for i in bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny) {
                 let st = PointStencil::new(dims, p.x[i]);
                 let v = p.v[i];
-                for (job, a) in jobs.iter().zip(slab.iter_mut()) {
+                for (job, a) in jobs[first..].iter().zip(slab.iter_mut()) {
                     let off = z0 * job.lattice.plane();
                     let c0 = v[job.comps[0].0.index()];
                     // A face lattice's job has one component: its third sum is never read.
