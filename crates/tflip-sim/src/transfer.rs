@@ -20,8 +20,9 @@
 //! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
 //! sorted order. A block holding most of a pass's particles (a flat fluid on the floor) has
 //! its lattices split between threads, each group accumulating the same particles in the
-//! same order on its own lattices. Each sample therefore receives its contributions in an order fixed by the
-//! particle order alone — the same bits for any thread count, and no atomics.
+//! same order on its own lattices. Each sample therefore receives its contributions in an
+//! order fixed by the particle order alone — the same bits for any thread count, and no
+//! atomics.
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
 use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
@@ -101,16 +102,17 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             }
         }
         // Tasks: a block's lattices in `groups` groups, each accumulating the block's particles
-        // on its own lattices (recomputing their stencils). When one block holds most of the
-        // pass's particles (a flat fluid on the floor fills one block)
-        // the lattices share the threads; a sample's contributions still come in the block's
-        // particle order, so the bits do not depend on the grouping.
+        // on its own lattices (recomputing their stencils), so that a block holding most of
+        // the pass's particles (a flat fluid on the floor fills one) shares the threads. A
+        // sample's contributions still come in the block's particle order: the bits do not
+        // depend on the grouping.
         let counts: Vec<usize> = ids.iter().map(|&b| bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny).len()).collect();
         let (largest, total) = (counts.iter().copied().max().unwrap_or(0), counts.iter().sum::<usize>());
         let threads = rayon::current_num_threads();
-        // Splitting costs every particle one stencil per group (≈ 1.3× the work measured on
-        // the pool scene, where the blocks are balanced): the lattices are split only as far
-        // as the largest block's share of the particles, rounded, keeps threads idle.
+        // A split costs every particle one stencil per group (≈ 1.3× the work, measured on
+        // the pool scene's balanced blocks), so `groups` is threads × the largest block's
+        // share of the pass's particles, rounded: on 2 threads a block with more than 3/4 of
+        // them is split, balanced blocks are not.
         let groups = if total == 0 { 1 } else { ((2 * threads * largest + total) / (2 * total)).clamp(1, jobs.len()) };
         let per = jobs.len().div_ceil(groups);
         let tasks: Vec<(usize, usize, Vec<&mut [Acc]>)> = ids
