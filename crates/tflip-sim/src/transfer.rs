@@ -90,6 +90,8 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
     let mut acc: Vec<Vec<Acc>> = jobs.iter().map(|j| vec![[0.0; 3]; j.lattice.len()]).collect();
     let [nx, ny, nz] = dims.n();
     let blocks = nz.div_ceil(2);
+    // The particles of block `b` (cell planes 2b, 2b + 1).
+    let block_particles = |b: usize| bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny);
     for parity in 0..2 {
         let ids: Vec<usize> = (parity..blocks).step_by(2).collect();
         // Per block, its plane range of every job's accumulator.
@@ -106,7 +108,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
         // the pass's particles (a flat fluid on the floor fills one) shares the threads. A
         // sample's contributions still come in the block's particle order: the bits do not
         // depend on the grouping.
-        let counts: Vec<usize> = ids.iter().map(|&b| bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny).len()).collect();
+        let counts: Vec<usize> = ids.iter().map(|&b| block_particles(b).len()).collect();
         let (largest, total) = (counts.iter().copied().max().unwrap_or(0), counts.iter().sum::<usize>());
         let threads = rayon::current_num_threads();
         // A split costs every particle one stencil per group (≈ 1.3× the work, measured on
@@ -132,7 +134,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             .collect();
         tasks.into_par_iter().for_each(|(b, first, mut slab)| {
             let z0 = (2 * b).saturating_sub(1);
-            for i in bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny) {
+            for i in block_particles(b) {
                 let st = PointStencil::new(dims, p.x[i]);
                 let v = p.v[i];
                 for (job, a) in jobs[first..].iter().zip(slab.iter_mut()) {
