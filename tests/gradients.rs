@@ -112,3 +112,97 @@ fn wall_rows_are_classical_for_identity() {
         assert!(m.iter().sum::<f64>().abs() < 1e-13, "{method}: Neumann row must annihilate constants");
     }
 }
+
+/// Random classes (fluid, empty, solid) and random SPD tensors on a small grid.
+fn random_world(seed: u64) -> (CellClasses, TensorField) {
+    let dims = GridDims::new([5, 4, 6], 0.5);
+    let mut rng = common::Rng::new(seed);
+    let mut classes = CellClasses::filled(dims, CellClass::Empty);
+    let mut field = TensorField::identity(dims);
+    for c in dims.cells().collect::<Vec<_>>() {
+        let r = rng.uniform();
+        classes.set(
+            c,
+            if r < 0.5 {
+                CellClass::Fluid
+            } else if r < 0.75 {
+                CellClass::Solid
+            } else {
+                CellClass::Empty
+            },
+        );
+        field.set(c, rng.spd(1e-3, 3.0));
+    }
+    (classes, field)
+}
+
+/// `t_gradient_values`, each point's components sharing the raw gradients, is bit for bit
+/// the sum of `t_gradient_each`'s terms (what the update subtracted before it): every
+/// method, every point of its layout, every choice of wanted components.
+#[test]
+fn point_gradient_values_are_the_summed_terms() {
+    use tflip::grid::layout::velocity_points;
+    use tflip::ops::gradient::{t_gradient_each, t_gradient_values};
+    for seed in 0..3 {
+        let (classes, field) = random_world(seed);
+        let ctx = OpContext::new(&classes, &field);
+        let p: Vec<f64> = (0..classes.dims.num_cells()).map(|i| ((i * 7919) % 101) as f64 / 13.0 - 3.0).collect();
+        let q = |c: [i64; 3]| classes.dims.try_index(c).map_or(0.0, |i| if classes.classes[i] == CellClass::Fluid { p[i] } else { 0.0 });
+        let mut methods = Method::ALL_DEFAULT.to_vec();
+        methods.push(Method::FaceEdgeCorner);
+        methods.push(Method::FACE_LITERAL);
+        for method in methods {
+            for pl in velocity_points(&classes.dims, method.layout()) {
+                let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
+                for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                    let point = Point::of_sample(pl.components[0].storage, at);
+                    for pattern in 1u32..1 << comps.len() {
+                        let wanted = [0, 1, 2].map(|k| pattern >> k & 1 == 1);
+                        let got = t_gradient_values(method, &ctx, &point, &comps, wanted, q);
+                        for (k, comp) in comps.iter().enumerate() {
+                            let mut want = 0.0;
+                            if wanted[k] {
+                                t_gradient_each(method, &ctx, &point, *comp, &mut |c, w| want += w * q(c));
+                            }
+                            assert_eq!(got[k].to_bits(), want.to_bits(), "{method} {point:?} {comp:?} wanted {wanted:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `for_each_point` visits every point with a fluid incident cell exactly once (and no point
+/// twice), in its row ranges of the fluid cells.
+#[test]
+fn the_point_walk_visits_every_point_touching_fluid_once() {
+    use tflip::grid::layout::{velocity_components, Layout};
+    use tflip::grid::StaggeredVelocity;
+    for seed in 0..4 {
+        let (mut classes, field) = random_world(10 + seed);
+        if seed == 3 {
+            // Sparse fluid: a few cells only, so most rows have none.
+            for c in classes.classes.iter_mut().filter(|c| **c == CellClass::Fluid).skip(3) {
+                *c = CellClass::Empty;
+            }
+        }
+        let ctx = OpContext::new(&classes, &field);
+        for layout in [Layout::Faces, Layout::FacesEdges, Layout::FacesEdgesCorners] {
+            let mut vel = StaggeredVelocity::zeros(classes.dims, layout);
+            tflip::projection::for_each_point(layout, &ctx, &mut vel, |_, _, u| u.iter_mut().for_each(|v| *v += 1.0));
+            for c in velocity_components(&classes.dims, layout) {
+                for (i, at) in c.lattice.samples_in([0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]]) {
+                    let point = Point::of_sample(c.storage, at);
+                    let (cells, n) = point.incident();
+                    let touches = cells[..n].iter().any(|x| classes.get(*x) == CellClass::Fluid);
+                    let visits = vel.component(c.storage)[i];
+                    assert!(
+                        visits <= 1.0 && (!touches || visits == 1.0),
+                        "{layout:?} {point:?}: {visits} visits, touches fluid: {touches}"
+                    );
+                }
+            }
+        }
+    }
+}

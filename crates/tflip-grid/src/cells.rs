@@ -57,6 +57,20 @@ impl CellClasses {
         let i = self.dims.index(c);
         self.classes[i] = class;
     }
+    /// Per cell row (along x, rows numbered `j + ny k`): the first and one past the last `i`
+    /// of the cells of `class` (an empty range for a row without any).
+    pub fn row_extents(&self, class: CellClass) -> RowExtents {
+        let nx = self.dims.nx;
+        let rows = self
+            .classes
+            .chunks(nx)
+            .map(|row| match (row.iter().position(|c| *c == class), row.iter().rposition(|c| *c == class)) {
+                (Some(a), Some(b)) => a..b + 1,
+                _ => 0..0,
+            })
+            .collect();
+        RowExtents { ny: self.dims.ny, nz: self.dims.nz, rows }
+    }
     /// Smallest and largest cell coordinates of the cells of `class` (inclusive), `None` if
     /// there are none.
     pub fn bounding_box(&self, class: CellClass) -> Option<(Cell, Cell)> {
@@ -75,5 +89,26 @@ impl CellClasses {
     }
     pub fn count(&self, class: CellClass) -> usize {
         self.classes.iter().filter(|&&c| c == class).count()
+    }
+}
+
+/// Where the cells of one class lie in each cell row along x ([`CellClasses::row_extents`]):
+/// a finer bound than the bounding box for the walks over the samples that touch them
+/// ([`crate::Lattice::row_touching`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowExtents {
+    ny: usize,
+    nz: usize,
+    rows: Vec<std::ops::Range<usize>>,
+}
+
+impl RowExtents {
+    /// The cells of row `(j, k)` (an empty range outside the grid).
+    #[inline]
+    pub fn row(&self, j: i64, k: i64) -> std::ops::Range<usize> {
+        if j < 0 || k < 0 || j as usize >= self.ny || k as usize >= self.nz {
+            return 0..0;
+        }
+        self.rows[j as usize + self.ny * k as usize].clone()
     }
 }

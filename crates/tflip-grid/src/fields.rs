@@ -162,6 +162,21 @@ impl StaggeredVelocity {
             Storage::Corner(a) => &mut self.corners.as_mut().expect("layout without corners")[a.index()],
         }
     }
+    /// The arrays of the components stored at the points of `pl`, mutable at once, in the
+    /// order of `pl.components` (one at a face, two at an edge, three at a corner).
+    pub fn point_arrays_mut(&mut self, pl: &crate::layout::PointLattice) -> Vec<&mut [f64]> {
+        let out: Vec<&mut [f64]> = match pl.components[0].storage {
+            Storage::Face(a) => vec![&mut self.faces.face_u[a.index()]],
+            Storage::Edge { along, .. } => {
+                self.edges.as_mut().expect("layout without edges").edge_u[along.index()].iter_mut().map(|v| v.as_mut_slice()).collect()
+            }
+            Storage::Corner(_) => self.corners.as_mut().expect("layout without corners").iter_mut().map(|v| v.as_mut_slice()).collect(),
+        };
+        // The arrays above are in storage order (edge slots 0, 1; corners x, y, z), as are
+        // the components of a point lattice (`velocity_points`).
+        assert_eq!(out.len(), pl.components.len(), "point lattice of {:?}", pl.components[0].storage);
+        out
+    }
     /// Largest absolute difference between two velocities of the same layout.
     pub fn max_abs_diff(&self, other: &Self) -> f64 {
         assert_eq!(self.layout(), other.layout(), "velocities of different layouts");

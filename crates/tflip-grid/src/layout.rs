@@ -188,6 +188,27 @@ impl Lattice {
     pub fn touching(&self, lo: Cell, hi: Cell) -> Option<[std::ops::Range<usize>; 3]> {
         self.sub_box(lo, [hi[0] + 1, hi[1] + 1, hi[2] + 1])
     }
+    /// The samples of row `(y, z)` (x from the range's start to its end) that touch a cell
+    /// of `cells`: a sample is incident to the cells at its coordinates minus 0 (and, along
+    /// an offset-0 axis, 1); the range spans those of every incident cell row (empty if none).
+    pub fn row_touching(&self, cells: &crate::cells::RowExtents, y: usize, z: usize) -> std::ops::Range<usize> {
+        let back = |d: usize| if self.half[d] { 0 } else { 1 };
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        for k in z as i64 - back(2)..=z as i64 {
+            for j in y as i64 - back(1)..=y as i64 {
+                let r = cells.row(j, k);
+                if !r.is_empty() {
+                    lo = lo.min(r.start);
+                    hi = hi.max(r.end + back(0) as usize);
+                }
+            }
+        }
+        if lo < hi {
+            lo..hi.min(self.shape[0])
+        } else {
+            0..0
+        }
+    }
     /// Linear index and coordinates of every sample in the index ranges `r` (from
     /// [`Self::sub_box`] or [`Self::touching`]), in storage order.
     pub fn samples_in(&self, r: [std::ops::Range<usize>; 3]) -> impl Iterator<Item = (usize, Cell)> + '_ {

@@ -16,7 +16,7 @@ mod fields;
 pub mod layout;
 mod tensor;
 
-pub use cells::{CellClass, CellClasses};
+pub use cells::{CellClass, CellClasses, RowExtents};
 pub use dims::{offset, Axis, Cell, GridDims};
 pub use fields::{EdgeField, FaceField, StaggeredVelocity};
 pub use layout::{staggered_cell, Lattice, Layout, Offset27, PointStencil};

@@ -123,6 +123,54 @@ pub fn t_gradient_each(method: Method, ctx: &impl CellView, point: &Point, comp:
     }
 }
 
+/// The T-gradient's stored components at a point evaluated on cell values `q`: for each
+/// component `comps[k]` with `wanted[k]`, `Σ (t_cd w) q(cell)` over the terms of
+/// [`t_gradient_each`] in its order, summed from 0 — the same value bit for bit as
+/// accumulating `t_gradient_each`'s terms — but with the point tensor and each raw gradient
+/// component (and its `q` lookups) generated once for all the components (an edge's two,
+/// a corner's three share them). Unwanted components are 0.
+pub fn t_gradient_values(
+    method: Method,
+    ctx: &impl CellView,
+    point: &Point,
+    comps: &[Axis],
+    wanted: [bool; 3],
+    q: impl Fn(Cell) -> f64,
+) -> [f64; 3] {
+    let mut g = [0.0; 3];
+    if method == Method::Isotropic {
+        for (k, comp) in comps.iter().enumerate().filter(|(k, _)| wanted[*k]) {
+            raw_gradient_each(method, ctx, point, *comp, &mut |c, w| g[k] += w * q(c));
+        }
+        return g;
+    }
+    let t = point.tensor(ctx);
+    // Per direction d: the raw gradient's terms (w, q(cell)), generated if any wanted
+    // component has t_cd ≠ 0 (the terms t_gradient_each would generate for it).
+    let mut terms = [[(0.0, 0.0); crate::linform::LINFORM_CAP]; 3];
+    let mut len = [0usize; 3];
+    for d in Axis::ALL {
+        if comps.iter().enumerate().any(|(k, comp)| wanted[k] && t[(comp.index(), d.index())] != 0.0) {
+            let (buf, n) = (&mut terms[d.index()], &mut len[d.index()]);
+            raw_gradient_each(method, ctx, point, d, &mut |c, w| {
+                buf[*n] = (w, q(c));
+                *n += 1;
+            });
+        }
+    }
+    for (k, comp) in comps.iter().enumerate().filter(|(k, _)| wanted[*k]) {
+        for d in Axis::ALL {
+            let tcd = t[(comp.index(), d.index())];
+            if tcd != 0.0 {
+                for &(w, qc) in &terms[d.index()][..len[d.index()]] {
+                    g[k] += tcd * w * qc;
+                }
+            }
+        }
+    }
+    g
+}
+
 /// The plain gradient at a point as three linear forms (for inspection and tests).
 pub fn raw_gradient(method: Method, ctx: &impl CellView, point: &Point) -> [LinForm; 3] {
     Axis::ALL.map(|d| {

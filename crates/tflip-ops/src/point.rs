@@ -133,7 +133,7 @@ impl CellView for BlockView {
 
 /// The four pairs `(upper, lower)` of a corner's incident cells (in [`Point::incident`]'s
 /// order) across the corner along `d`: the corner gradient's differences and its Neumann rule.
-pub fn corner_pairs(cells: &[Cell; 8], d: Axis) -> impl Iterator<Item = (Cell, Cell)> + '_ {
+pub fn corner_pairs<T: Copy>(cells: &[T; 8], d: Axis) -> impl Iterator<Item = (T, T)> + '_ {
     let bit = 1 << d.index();
     (0..8).filter(move |n| n & bit == 0).map(move |n| (cells[n | bit], cells[n]))
 }
@@ -153,6 +153,7 @@ impl Point {
     /// Incident cells: 2 for a face `[low, high]`, 4 for an edge `[c00, c10, c01, c11]`
     /// (`c10` is displaced along `a`, `c01` along `b`; `c11 = at`), 8 for a corner, cell
     /// `i + 2j + 4k` at `at − (1 − i, 1 − j, 1 − k)` (bit `d` set: the upper cell along `d`).
+    #[inline]
     pub fn incident(&self) -> ([Cell; 8], usize) {
         match *self {
             Point::Face { axis, at } => {
@@ -176,6 +177,7 @@ impl Point {
     }
     /// The stored components: the normal axis of a face, the two in-plane axes of an edge,
     /// all three at a corner.
+    #[inline]
     pub fn components(&self) -> ([Axis; 3], usize) {
         match *self {
             Point::Face { axis, .. } => ([axis, axis, axis], 1),
@@ -189,6 +191,7 @@ impl Point {
     /// The tensor of the point: mean of the incident cells' tensors (eqs. 3.14, 4.3, 4.5),
     /// over the cells that are not solid (a solid cell's tensor is that of the medium across
     /// the wall, as its pressure ghost is: docs/deviations.md D4); the identity if all are.
+    #[inline]
     pub fn tensor(&self, ctx: &impl CellView) -> Matrix3<f64> {
         let mut t = Matrix3::zeros();
         let mut any = false;
@@ -214,18 +217,38 @@ impl Point {
         }
     }
     /// Boundary status of stored component `comp`.
+    #[inline]
     pub fn status(&self, ctx: &impl CellView, comp: Axis) -> ComponentStatus {
+        self.status_of(comp, &self.incident_classes(ctx))
+    }
+    /// The status of every stored component ([`Self::components`]' order), the incident
+    /// cells' classes looked up once.
+    #[inline]
+    pub fn statuses(&self, ctx: &impl CellView) -> [ComponentStatus; 3] {
+        let classes = self.incident_classes(ctx);
+        let (comps, _) = self.components();
+        comps.map(|comp| self.status_of(comp, &classes))
+    }
+    /// The classes of the incident cells ([`Self::incident`]' order); `Empty` past the
+    /// point's count (neither fluid nor solid, so the rules below ignore them).
+    #[inline]
+    fn incident_classes(&self, ctx: &impl CellView) -> [CellClass; 8] {
         let (cells, n) = self.incident();
-        if !cells[..n].iter().any(|&c| ctx.fluid(c)) {
+        std::array::from_fn(|i| if i < n { ctx.class(cells[i]) } else { CellClass::Empty })
+    }
+    /// The boundary rule itself, on the incident cells' classes.
+    #[inline]
+    fn status_of(&self, comp: Axis, classes: &[CellClass; 8]) -> ComponentStatus {
+        if !classes.contains(&CellClass::Fluid) {
             return ComponentStatus::Inactive;
         }
+        let s = classes.map(|c| c == CellClass::Solid);
         let neumann = match *self {
             // Eq. 3.17: a face with a solid incident cell.
-            Point::Face { .. } => ctx.solid(cells[0]) || ctx.solid(cells[1]),
+            Point::Face { .. } => s[0] || s[1],
             // Eqs. 4.10–4.11: a solid on each side of the line normal to `comp`.
             Point::Edge { along, .. } => {
                 let (a, _) = along.others();
-                let s = cells.map(|c| ctx.solid(c));
                 let [c00, c10, c01, c11, ..] = s;
                 if comp == a {
                     (c00 || c10) && (c01 || c11)
@@ -235,7 +258,7 @@ impl Point {
             }
             // The same rule one dimension up: every one of the four pairs across the corner
             // along `comp` has a solid cell.
-            Point::Corner { .. } => corner_pairs(&cells, comp).all(|(p, m)| ctx.solid(p) || ctx.solid(m)),
+            Point::Corner { .. } => corner_pairs(&s, comp).all(|(p, m)| p || m),
         };
         if neumann {
             ComponentStatus::Neumann

@@ -1,6 +1,6 @@
 //! The projection backends.
 use crate::assembly::{assemble, assemble_cached, MaskCache, TPoissonSystem};
-use crate::boundary::{for_each_component, neumann_to_solid};
+use crate::boundary::{for_each_point, neumann_to_solid};
 use crate::stats::{divergence_field, DivergenceStats};
 use serde::Serialize;
 use std::fmt;
@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
-use tflip_ops::gradient::t_gradient_each;
+use tflip_ops::gradient::t_gradient_values;
 use tflip_ops::{ComponentStatus, Method, OpContext};
 
 /// Physical parameters of one projection.
@@ -134,19 +134,7 @@ pub struct StencilProjection {
 impl StencilProjection {
     /// Subtract `∇_T p̃` (p̃ = Δt p / ρ per cell) on every free component.
     pub fn apply_gradient(&self, ctx: &OpContext, p_tilde: &[f64], vel: &mut StaggeredVelocity) {
-        let dims = ctx.dims;
-        let method = self.method;
-        let p_at = |c: tflip_grid::Cell| match dims.try_index(c) {
-            Some(i) if ctx.classes.classes[i] == CellClass::Fluid => p_tilde[i],
-            _ => 0.0,
-        };
-        for_each_component(method, ctx, vel, |st, u, (point, comp)| {
-            if st == ComponentStatus::Free {
-                let mut g = 0.0;
-                t_gradient_each(method, ctx, &point, comp, &mut |c, w| g += w * p_at(c));
-                *u -= g;
-            }
-        });
+        self.subtract_gradient(ctx, CellClass::Fluid, p_tilde, vel);
     }
 
     /// Subtract `∇_T p̃` of a pressure held in *empty* cells (a Dirichlet value p̃ = Δt p / ρ
@@ -155,16 +143,27 @@ impl StencilProjection {
     /// `p = p_D` in those empty cells (the update is linear in p), through the same T-gradient
     /// the update uses.
     pub fn apply_boundary_pressure(&self, ctx: &OpContext, p_tilde_empty: &[f64], vel: &mut StaggeredVelocity) {
-        let dims = ctx.dims;
-        let p_at = |c: tflip_grid::Cell| match dims.try_index(c) {
-            Some(i) if ctx.classes.classes[i] == CellClass::Empty => p_tilde_empty[i],
+        self.subtract_gradient(ctx, CellClass::Empty, p_tilde_empty, vel);
+    }
+
+    /// `u ← u − ∇_T q` on every free component, `q` the values of `p_tilde` in the cells of
+    /// class `held` (0 elsewhere): the T-gradient of [`t_gradient_values`], each point's
+    /// components together.
+    fn subtract_gradient(&self, ctx: &OpContext, held: CellClass, p_tilde: &[f64], vel: &mut StaggeredVelocity) {
+        let (dims, method) = (ctx.dims, self.method);
+        let q = |c: tflip_grid::Cell| match dims.try_index(c) {
+            Some(i) if ctx.classes.classes[i] == held => p_tilde[i],
             _ => 0.0,
         };
-        for_each_component(self.method, ctx, vel, |st, u, (point, comp)| {
-            if st == ComponentStatus::Free {
-                let mut g = 0.0;
-                t_gradient_each(self.method, ctx, &point, comp, &mut |c, w| g += w * p_at(c));
-                *u -= g;
+        for_each_point(method.layout(), ctx, vel, |point, comps, u| {
+            let free = point.statuses(ctx).map(|st| st == ComponentStatus::Free);
+            if free.iter().any(|f| *f) {
+                let g = t_gradient_values(method, ctx, &point, comps, free, q);
+                for (k, u) in u.iter_mut().enumerate() {
+                    if free[k] {
+                        *u -= g[k];
+                    }
+                }
             }
         });
     }

@@ -2,16 +2,18 @@
 //! solids' velocity, the simulator's static solids put at rest, and the walk over every
 //! component that can touch fluid (the update and the surface rules use it).
 use rayon::prelude::*;
-use tflip_grid::layout::{velocity_components, Storage};
+use tflip_grid::layout::{velocity_components, velocity_points, Layout, Storage};
 use tflip_grid::{Axis, CellClass, StaggeredVelocity};
 use tflip_ops::{ComponentStatus, Method, OpContext, Point};
 
 /// Set every Neumann component to the solid velocity (0: solids are static, thesis §5). This
 /// is the projection's own boundary rule (the `N` of the explicit operators).
 pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
-    for_each_component(method, ctx, vel, |st, u, _| {
-        if st == ComponentStatus::Neumann {
-            *u = 0.0;
+    for_each_point(method.layout(), ctx, vel, |point, _, u| {
+        for (u, st) in u.iter_mut().zip(point.statuses(ctx)) {
+            if st == ComponentStatus::Neumann {
+                *u = 0.0;
+            }
         }
     });
 }
@@ -107,25 +109,42 @@ impl SolidRest {
     }
 }
 
-/// Visit every stored component that can touch a fluid cell (inside the fluid cells'
-/// bounding box, [`tflip_grid::Lattice::touching`]) with its point, status and a mutable
-/// reference, in parallel over z-planes. Components outside are `Inactive` and not visited.
-pub(crate) fn for_each_component(
-    method: Method,
-    ctx: &OpContext,
-    vel: &mut StaggeredVelocity,
-    f: impl Fn(ComponentStatus, &mut f64, (Point, Axis)) + Sync,
-) {
+/// Visit every point of `layout` (faces; edges; corners) that can touch a fluid cell — per
+/// sample row, the samples spanned by the fluid of the cell rows incident to it
+/// ([`tflip_grid::Lattice::row_touching`]), which holds every point with a fluid incident
+/// cell — with its stored components (`comps`, storage order) and their values (`u`,
+/// written back after `f`), in parallel over z-planes. Each point is visited at most once
+/// and sees only its own values, so the result does not depend on the thread count. Points
+/// not visited are `Inactive`.
+pub fn for_each_point(layout: Layout, ctx: &OpContext, vel: &mut StaggeredVelocity, f: impl Fn(Point, &[Axis], &mut [f64]) + Sync) {
     let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return };
-    let dims = ctx.dims;
-    for c in velocity_components(&dims, method.layout().min(vel.layout())) {
-        let Some([bx, by, bz]) = c.lattice.touching(lo, hi) else { continue };
-        let (sx, plane) = (c.lattice.shape[0], c.lattice.plane());
-        vel.component_mut(c.storage).par_chunks_mut(plane).enumerate().skip(bz.start).take(bz.len()).for_each(|(z, values)| {
+    let rows = ctx.classes.row_extents(CellClass::Fluid);
+    for pl in velocity_points(&ctx.dims, layout.min(vel.layout())) {
+        let Some([_, by, bz]) = pl.lattice.touching(lo, hi) else { continue };
+        let (sx, plane) = (pl.lattice.shape[0], pl.lattice.plane());
+        let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
+        let storage = pl.components[0].storage;
+        // Per z-plane of the box: that plane of each component's array.
+        let mut planes: Vec<Vec<&mut [f64]>> = bz.clone().map(|_| Vec::with_capacity(comps.len())).collect();
+        for array in vel.point_arrays_mut(&pl) {
+            for (z, chunk) in array.chunks_mut(plane).enumerate().skip(bz.start).take(bz.len()) {
+                planes[z - bz.start].push(chunk);
+            }
+        }
+        planes.into_par_iter().enumerate().for_each(|(dz, mut values)| {
+            let z = bz.start + dz;
+            let mut u = [0.0; 3];
+            let u = &mut u[..comps.len()];
             for y in by.clone() {
-                for x in bx.clone() {
-                    let p = Point::of_sample(c.storage, [x as i64, y as i64, z as i64]);
-                    f(p.status(ctx, c.comp), &mut values[x + sx * y], (p, c.comp));
+                for x in pl.lattice.row_touching(&rows, y, z) {
+                    let i = x + sx * y;
+                    for (k, v) in values.iter().enumerate() {
+                        u[k] = v[i];
+                    }
+                    f(Point::of_sample(storage, [x as i64, y as i64, z as i64]), &comps, u);
+                    for (k, v) in values.iter_mut().enumerate() {
+                        v[i] = u[k];
+                    }
                 }
             }
         });

@@ -7,9 +7,9 @@
 //! * Face + edge method (eq. 4.14): every fluid–empty face and edge velocity becomes
 //!   `T_m u_m` (stored components only), `T_m` the mean tensor of the incident cells.
 use serde::{Deserialize, Serialize};
-use tflip_grid::layout::velocity_points;
-use tflip_grid::{Axis, Cell, CellClass, Lattice, StaggeredVelocity};
+use tflip_grid::{CellClass, Layout, StaggeredVelocity};
 use tflip_ops::{CellView, OpContext, Point};
+use tflip_projection::for_each_point;
 
 /// What the face rule does when the fluid is not moving into the empty cell (`u·n ≤ 0`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -26,33 +26,23 @@ pub fn eta(t_nn: f64) -> f64 {
     (2.0 * t_nn - 1.0).min(1.0)
 }
 
-/// The samples of `l` that can touch a cell of the fluid box `bx` (`None`: no fluid).
-fn near_fluid(l: &Lattice, bx: Option<(Cell, Cell)>) -> impl Iterator<Item = (usize, Cell)> + '_ {
-    bx.and_then(|(lo, hi)| l.touching(lo, hi)).into_iter().flat_map(move |r| l.samples_in(r))
-}
-
 /// Eqs. 3.18–3.19 on every fluid–empty face.
 pub fn face_eta_rule(ctx: &OpContext, vel: &mut StaggeredVelocity, otherwise: EtaOtherwise) {
-    let fluid = ctx.classes.bounding_box(CellClass::Fluid);
-    for a in Axis::ALL {
-        let f = &mut vel.faces;
-        for (idx, at) in near_fluid(&Lattice::faces(&ctx.dims, a), fluid) {
-            let p = Point::Face { axis: a, at };
-            let ([lo, hi, ..], _) = p.incident();
-            let (cl, ch) = (ctx.class(lo), ctx.class(hi));
-            let (sign, ext) = match (cl, ch) {
-                (CellClass::Fluid, CellClass::Empty) => (1.0, hi),
-                (CellClass::Empty, CellClass::Fluid) => (-1.0, lo),
-                _ => continue,
-            };
-            let u = &mut f.face_u[a.index()][idx];
-            if *u * sign > 0.0 {
-                *u *= eta(ctx.tensor(ext)[(a.index(), a.index())]);
-            } else if otherwise == EtaOtherwise::Zero {
-                *u = 0.0;
-            }
+    for_each_point(Layout::Faces, ctx, vel, |p, _, u| {
+        let Point::Face { axis: a, .. } = p else { unreachable!("a faces-only walk") };
+        let ([lo, hi, ..], _) = p.incident();
+        let (sign, ext) = match (ctx.class(lo), ctx.class(hi)) {
+            (CellClass::Fluid, CellClass::Empty) => (1.0, hi),
+            (CellClass::Empty, CellClass::Fluid) => (-1.0, lo),
+            _ => return,
+        };
+        let u = &mut u[0];
+        if *u * sign > 0.0 {
+            *u *= eta(ctx.tensor(ext)[(a.index(), a.index())]);
+        } else if otherwise == EtaOtherwise::Zero {
+            *u = 0.0;
         }
-    }
+    });
 }
 
 /// Eq. 4.14 on every face and edge (and corner, for the 27-point method) with at least one
@@ -63,34 +53,26 @@ pub fn tensor_boundary_rule(ctx: &OpContext, vel: &mut StaggeredVelocity) {
         let cells = &cells[..n];
         cells.iter().any(|c| ctx.class(*c) == CellClass::Fluid) && cells.iter().any(|c| ctx.class(*c) == CellClass::Empty)
     };
-    let fluid = ctx.classes.bounding_box(CellClass::Fluid);
-    for pl in velocity_points(&ctx.dims, vel.layout()) {
-        let comps = &pl.components;
-        for (idx, at) in near_fluid(&pl.lattice, fluid) {
-            let p = Point::of_sample(comps[0].storage, at);
-            if !boundary(&p) {
-                continue;
-            }
-            let t = p.tensor(ctx);
-            // u_m: the stored components of the point (one at a face, two at an edge, three
-            // at a corner).
-            let mut u = [0.0; 3];
-            for (k, c) in comps.iter().enumerate() {
-                u[k] = vel.component(c.storage)[idx];
-            }
-            for c in comps {
-                let row = c.comp.index();
-                let tu = (1..comps.len()).fold(t[(row, comps[0].comp.index())] * u[0], |s, l| s + t[(row, comps[l].comp.index())] * u[l]);
-                vel.component_mut(c.storage)[idx] = tu;
-            }
+    let layout = vel.layout();
+    for_each_point(layout, ctx, vel, |p, comps, u| {
+        if !boundary(&p) {
+            return;
         }
-    }
+        let t = p.tensor(ctx);
+        // u_m: the stored components of the point (one at a face, two at an edge, three at
+        // a corner), all read before any is written.
+        let u_m = [0, 1, 2].map(|k| u.get(k).copied().unwrap_or(0.0));
+        for (k, c) in comps.iter().enumerate() {
+            let row = c.index();
+            u[k] = (1..comps.len()).fold(t[(row, comps[0].index())] * u_m[0], |s, l| s + t[(row, comps[l].index())] * u_m[l]);
+        }
+    });
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tflip_grid::{CellClasses, GridDims, Tensor, TensorField};
+    use tflip_grid::{Axis, CellClasses, GridDims, Tensor, TensorField};
 
     /// One fluid cell (1,1,1) below an empty planar cell (1,1,2) with λ3 = 0.1 along z.
     fn setup(uz: f64) -> (CellClasses, TensorField, StaggeredVelocity) {
