@@ -18,8 +18,8 @@ pub struct Ilu0 {
     row_ptr: Vec<u32>,
     /// Position where the upper part of each row starts.
     upper_start: Vec<u32>,
-    cols: Vec<u32>,
-    vals: Vec<f32>,
+    /// (column, value) of each off-diagonal entry, side by side: one slice walked per row.
+    entries: Vec<(u32, f32)>,
     inv_diag: Vec<f64>,
 }
 
@@ -57,38 +57,36 @@ impl Ilu0 {
         }
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut upper_start = Vec::with_capacity(n);
-        let mut cols = Vec::with_capacity(lu.nnz() - n);
-        let mut vals = Vec::with_capacity(lu.nnz() - n);
+        let mut entries = Vec::with_capacity(lu.nnz() - n);
         let mut inv_diag = Vec::with_capacity(n);
         row_ptr.push(0);
         for i in 0..n {
             for p in lu.row_ptr[i]..lu.row_ptr[i + 1] {
                 if p == diag[i] {
-                    upper_start.push(cols.len() as u32);
+                    upper_start.push(entries.len() as u32);
                     inv_diag.push(1.0 / lu.vals[p]);
                 } else {
-                    cols.push(lu.col_idx[p] as u32);
-                    vals.push(lu.vals[p] as f32);
+                    entries.push((lu.col_idx[p] as u32, lu.vals[p] as f32));
                 }
             }
-            row_ptr.push(cols.len() as u32);
+            row_ptr.push(entries.len() as u32);
         }
-        Ok(Ilu0 { n, row_ptr, upper_start, cols, vals, inv_diag })
+        Ok(Ilu0 { n, row_ptr, upper_start, entries, inv_diag })
     }
 
     /// `x ← U⁻¹ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
         for i in 0..self.n {
             let mut s = x[i];
-            for p in self.row_ptr[i] as usize..self.upper_start[i] as usize {
-                s -= self.vals[p] as f64 * x[self.cols[p] as usize];
+            for &(c, v) in &self.entries[self.row_ptr[i] as usize..self.upper_start[i] as usize] {
+                s -= v as f64 * x[c as usize];
             }
             x[i] = s;
         }
         for i in (0..self.n).rev() {
             let mut s = x[i];
-            for p in self.upper_start[i] as usize..self.row_ptr[i + 1] as usize {
-                s -= self.vals[p] as f64 * x[self.cols[p] as usize];
+            for &(c, v) in &self.entries[self.upper_start[i] as usize..self.row_ptr[i + 1] as usize] {
+                s -= v as f64 * x[c as usize];
             }
             x[i] = s * self.inv_diag[i];
         }
@@ -188,20 +186,22 @@ fn eliminate(a: &CsrMatrix, tau: f64) -> Result<(CsrMatrix, Vec<usize>), SolveEr
             marker[lu.col_idx[p]] = p;
         }
         let mut dropped = 0.0;
+        // Rows above i (done) and row i onwards: row k < i is read while row i is updated.
+        let (done, row) = lu.vals.split_at_mut(start);
         for p in start..end {
             let k = lu.col_idx[p];
             if k >= i {
                 break;
             }
-            let pivot = lu.vals[diag[k]];
-            let lik = lu.vals[p] / pivot;
-            lu.vals[p] = lik;
-            for q in diag[k] + 1..lu.row_ptr[k + 1] {
-                let m = marker[lu.col_idx[q]];
+            let lik = row[p - start] / done[diag[k]];
+            row[p - start] = lik;
+            let upper = diag[k] + 1..lu.row_ptr[k + 1];
+            for (&c, &ukc) in lu.col_idx[upper.clone()].iter().zip(&done[upper]) {
+                let m = marker[c];
                 if m != usize::MAX {
-                    lu.vals[m] -= lik * lu.vals[q];
+                    row[m - start] -= lik * ukc;
                 } else {
-                    dropped += lik * lu.vals[q];
+                    dropped += lik * ukc;
                 }
             }
         }
