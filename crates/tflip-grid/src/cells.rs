@@ -74,18 +74,7 @@ impl CellClasses {
     /// Smallest and largest cell coordinates of the cells of `class` (inclusive), `None` if
     /// there are none.
     pub fn bounding_box(&self, class: CellClass) -> Option<(Cell, Cell)> {
-        let mut lo = [i64::MAX; 3];
-        let mut hi = [i64::MIN; 3];
-        for (i, c) in self.classes.iter().enumerate() {
-            if *c == class {
-                let p = self.dims.cell(i);
-                for d in 0..3 {
-                    lo[d] = lo[d].min(p[d]);
-                    hi[d] = hi[d].max(p[d]);
-                }
-            }
-        }
-        (lo[0] <= hi[0]).then_some((lo, hi))
+        self.row_extents(class).bounding_box()
     }
     pub fn count(&self, class: CellClass) -> usize {
         self.classes.iter().filter(|&&c| c == class).count()
@@ -103,6 +92,18 @@ pub struct RowExtents {
 }
 
 impl RowExtents {
+    /// Smallest and largest cell coordinates of the cells (inclusive), `None` if there are
+    /// none.
+    pub fn bounding_box(&self) -> Option<(Cell, Cell)> {
+        let mut lo = [i64::MAX; 3];
+        let mut hi = [i64::MIN; 3];
+        for (r, x) in self.rows.iter().enumerate().filter(|(_, x)| !x.is_empty()) {
+            let (j, k) = ((r % self.ny) as i64, (r / self.ny) as i64);
+            lo = [lo[0].min(x.start as i64), lo[1].min(j), lo[2].min(k)];
+            hi = [hi[0].max(x.end as i64 - 1), hi[1].max(j), hi[2].max(k)];
+        }
+        (lo[0] <= hi[0]).then_some((lo, hi))
+    }
     /// The cells of row `(j, k)` (an empty range outside the grid).
     #[inline]
     pub fn row(&self, j: i64, k: i64) -> std::ops::Range<usize> {
@@ -110,5 +111,45 @@ impl RowExtents {
             return 0..0;
         }
         self.rows[j as usize + self.ny * k as usize].clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The row extents and the bounding box derived from them are those of a walk over every
+    /// cell, for sparse and dense patterns (and none).
+    #[test]
+    fn row_extents_and_bounding_box_match_a_walk_over_the_cells() {
+        let dims = GridDims::new([7, 5, 6], 1.0);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for density in [0.0, 0.02, 0.3, 1.0] {
+            let mut c = CellClasses::filled(dims, CellClass::Empty);
+            for v in c.classes.iter_mut() {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                if ((state >> 33) as f64 / (1u64 << 31) as f64) < density {
+                    *v = CellClass::Fluid;
+                }
+            }
+            let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+            for cell in dims.cells().filter(|x| c.get(*x) == CellClass::Fluid) {
+                for d in 0..3 {
+                    lo[d] = lo[d].min(cell[d]);
+                    hi[d] = hi[d].max(cell[d]);
+                }
+            }
+            assert_eq!(c.bounding_box(CellClass::Fluid), (lo[0] <= hi[0]).then_some((lo, hi)), "density {density}");
+            let rows = c.row_extents(CellClass::Fluid);
+            for k in 0..6 {
+                for j in 0..5 {
+                    let fluid: Vec<usize> = (0..7).filter(|&i| c.get([i as i64, j, k]) == CellClass::Fluid).collect();
+                    let want = fluid.first().map_or(0..0, |a| *a..fluid.last().unwrap() + 1);
+                    assert_eq!(rows.row(j, k), want, "density {density}, row ({j}, {k})");
+                }
+            }
+            assert_eq!(rows.row(-1, 0), 0..0);
+            assert_eq!(rows.row(0, 6), 0..0);
+        }
     }
 }

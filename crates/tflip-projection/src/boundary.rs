@@ -117,8 +117,8 @@ impl SolidRest {
 /// and sees only its own values, so the result does not depend on the thread count. Points
 /// not visited are `Inactive`.
 pub fn for_each_point(layout: Layout, ctx: &OpContext, vel: &mut StaggeredVelocity, f: impl Fn(Point, &[Axis], &mut [f64]) + Sync) {
-    let Some((lo, hi)) = ctx.classes.bounding_box(CellClass::Fluid) else { return };
     let rows = ctx.classes.row_extents(CellClass::Fluid);
+    let Some((lo, hi)) = rows.bounding_box() else { return };
     for pl in velocity_points(&ctx.dims, layout.min(vel.layout())) {
         let Some([_, by, bz]) = pl.lattice.touching(lo, hi) else { continue };
         let (sx, plane) = (pl.lattice.shape[0], pl.lattice.plane());
