@@ -1,6 +1,6 @@
 //! The projection's boundary rules on the stored velocity: Neumann components set to the
 //! solids' velocity, the simulator's static solids put at rest, and the walk over every
-//! component that can touch fluid (the update and the surface rules use it).
+//! point that can touch fluid (the update and the surface rules use it).
 use rayon::prelude::*;
 use tflip_grid::layout::{velocity_components, velocity_points, Layout, Storage};
 use tflip_grid::{Axis, CellClass, StaggeredVelocity};
@@ -124,6 +124,9 @@ pub fn for_each_point(layout: Layout, ctx: &OpContext, vel: &mut StaggeredVeloci
         let (sx, plane) = (pl.lattice.shape[0], pl.lattice.plane());
         let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
         let storage = pl.components[0].storage;
+        // The order the callers' per-point rules (`Point::statuses`) give the components in.
+        let (own, n) = Point::of_sample(storage, [0; 3]).components();
+        assert_eq!(comps, own[..n], "point walk: component order of {storage:?}");
         // Per z-plane of the box: that plane of each component's array.
         let mut planes: Vec<Vec<&mut [f64]>> = bz.clone().map(|_| Vec::with_capacity(comps.len())).collect();
         for array in vel.point_arrays_mut(&pl) {
