@@ -71,11 +71,6 @@ impl CellClasses {
             .collect();
         RowExtents { ny: self.dims.ny, nz: self.dims.nz, rows }
     }
-    /// Smallest and largest cell coordinates of the cells of `class` (inclusive), `None` if
-    /// there are none.
-    pub fn bounding_box(&self, class: CellClass) -> Option<(Cell, Cell)> {
-        self.row_extents(class).bounding_box()
-    }
     pub fn count(&self, class: CellClass) -> usize {
         self.classes.iter().filter(|&&c| c == class).count()
     }
@@ -139,8 +134,8 @@ mod tests {
                     hi[d] = hi[d].max(cell[d]);
                 }
             }
-            assert_eq!(c.bounding_box(CellClass::Fluid), (lo[0] <= hi[0]).then_some((lo, hi)), "density {density}");
             let rows = c.row_extents(CellClass::Fluid);
+            assert_eq!(rows.bounding_box(), (lo[0] <= hi[0]).then_some((lo, hi)), "density {density}");
             for k in 0..6 {
                 for j in 0..5 {
                     let fluid: Vec<usize> = (0..7).filter(|&i| c.get([i as i64, j, k]) == CellClass::Fluid).collect();
