@@ -319,6 +319,11 @@ impl PointStencil {
     pub fn for_each(&self, l: &Lattice, f: impl FnMut(usize, f64)) {
         visit(self.on(l), l.shape[0], l.plane(), f)
     }
+    /// The 2×2×2 block of `l`'s samples around the point, with their weights (zero outside).
+    #[inline(always)]
+    pub fn block(&self, l: &Lattice) -> Block {
+        Block::of(self.on(l), l.shape[0], l.plane())
+    }
     /// [`Self::for_each`] with the lattice's offsets known at compile time (see
     /// [`Self::interpolate_on`]).
     #[inline(always)]
@@ -395,19 +400,55 @@ impl<'a> LatticeValues<'a> {
     }
 }
 
-/// The 8 samples of the 2×2×2 block at the per-axis weights `w` (rows of `sx`, planes of
-/// `sxy` samples), z slowest, with their weights.
-#[inline(always)]
-fn visit([ax, ay, az]: [&AxisWeights; 3], sx: usize, sxy: usize, mut f: impl FnMut(usize, f64)) {
-    for kz in 0..2 {
-        for ky in 0..2 {
-            let wyz = ay.w[ky] * az.w[kz];
-            let row = ay.idx[ky] * sx + az.idx[kz] * sxy;
-            for kx in 0..2 {
-                f(row + ax.idx[kx], ax.w[kx] * wyz);
+/// The 2×2×2 block of samples around a point on one lattice ([`PointStencil::block`]): its
+/// sample `(kx, ky, kz)` is `first + kx step[0] + ky step[1] + kz step[2]` with weight
+/// `w[0][kx] · (w[1][ky] · w[2][kz])` (a step is 0 along an axis where both indices were
+/// clamped to one sample). The one addressing of the block: the visit, the trilinear kernel
+/// and P2G's accumulation use it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Block {
+    pub first: usize,
+    pub step: [usize; 3],
+    pub w: [[f64; 2]; 3],
+}
+
+impl Block {
+    /// The block at the per-axis weights (rows of `sx`, planes of `sxy` samples).
+    #[inline(always)]
+    fn of([ax, ay, az]: [&AxisWeights; 3], sx: usize, sxy: usize) -> Self {
+        Block {
+            first: ax.idx[0] + ay.idx[0] * sx + az.idx[0] * sxy,
+            step: [ax.idx[1] - ax.idx[0], (ay.idx[1] - ay.idx[0]) * sx, (az.idx[1] - az.idx[0]) * sxy],
+            w: [ax.w, ay.w, az.w],
+        }
+    }
+    /// The block's last sample (its largest index).
+    #[inline(always)]
+    pub fn last(&self) -> usize {
+        self.first + self.step[0] + self.step[1] + self.step[2]
+    }
+    /// Visit the 8 samples with their weights, z slowest, then y, x fastest.
+    #[inline(always)]
+    pub fn for_each(&self, mut f: impl FnMut(usize, f64)) {
+        let [dx, dy, dz] = self.step;
+        let [wx, wy, wz] = self.w;
+        for kz in 0..2 {
+            for ky in 0..2 {
+                let wyz = wy[ky] * wz[kz];
+                let row = self.first + ky * dy + kz * dz;
+                for kx in 0..2 {
+                    f(row + kx * dx, wx[kx] * wyz);
+                }
             }
         }
     }
+}
+
+/// The 8 samples of the 2×2×2 block at the per-axis weights `w` (rows of `sx`, planes of
+/// `sxy` samples), z slowest, with their weights.
+#[inline(always)]
+fn visit(w: [&AxisWeights; 3], sx: usize, sxy: usize, f: impl FnMut(usize, f64)) {
+    Block::of(w, sx, sxy).for_each(f)
 }
 
 /// The one trilinear interpolation: the 2×2×2 block of `v` at the per-axis weights `w`,
@@ -432,9 +473,7 @@ fn trilinear(w: [&AxisWeights; 3], v: LatticeValues) -> f64 {
 /// `w[d].idx[1] < v.shape[d]` on every axis.
 #[inline(always)]
 unsafe fn trilinear_in_bounds([ax, ay, az]: [&AxisWeights; 3], v: LatticeValues) -> f64 {
-    let (sx, sxy) = (v.shape[0], v.plane);
-    let base = ax.idx[0] + ay.idx[0] * sx + az.idx[0] * sxy;
-    let (dx, dy, dz) = (ax.idx[1] - ax.idx[0], (ay.idx[1] - ay.idx[0]) * sx, (az.idx[1] - az.idx[0]) * sxy);
+    let Block { first: base, step: [dx, dy, dz], .. } = Block::of([ax, ay, az], v.shape[0], v.plane);
     // SAFETY: `idx[0] ≤ idx[1] < n` on every axis (`AxisWeights::of` builds only such pairs;
     // the bounds are the caller's contract), so every index below is at most
     // `(nx − 1) + (ny − 1) nx + (nz − 1) nx ny < nx ny nz`, the length (`LatticeValues::new`).

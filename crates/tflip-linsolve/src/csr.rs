@@ -29,10 +29,23 @@ pub struct SpmvMatrix {
 
 impl SpmvMatrix {
     /// `None` when an index does not fit in 32 bits (then use the matrix itself).
+    ///
+    /// Panics if `a` is not a valid CSR matrix (row starts from 0 to the entry count, never
+    /// decreasing; every column below `ncols`): the product reads `x` and the entries
+    /// unchecked on that guarantee.
     pub fn new(a: &CsrMatrix) -> Option<SpmvMatrix> {
         if a.nnz() > u32::MAX as usize || a.ncols > u32::MAX as usize {
             return None;
         }
+        assert!(
+            a.row_ptr.len() == a.nrows + 1
+                && a.row_ptr[0] == 0
+                && a.row_ptr.windows(2).all(|w| w[0] <= w[1])
+                && a.row_ptr[a.nrows] == a.vals.len()
+                && a.col_idx.len() == a.vals.len(),
+            "SpmvMatrix: the row starts of a CSR matrix do not run from 0 to its entry count"
+        );
+        assert!(a.col_idx.iter().all(|&c| c < a.ncols), "SpmvMatrix: a column index is not below {}", a.ncols);
         Some(SpmvMatrix {
             nrows: a.nrows,
             ncols: a.ncols,
@@ -50,7 +63,10 @@ impl SpmvMatrix {
             let r = self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize;
             let mut s = 0.0;
             for (cj, vj) in self.col_idx[r.clone()].iter().zip(&self.vals[r]) {
-                s += vj * x[*cj as usize];
+                // SAFETY: every column is below `ncols` (checked in `new`; the fields are
+                // private and never changed) and `x.len() == ncols` (asserted above): the
+                // solvers' innermost loop, checked once per matrix instead of per entry.
+                s += vj * unsafe { *x.get_unchecked(*cj as usize) };
             }
             s
         };
@@ -300,6 +316,24 @@ mod tests {
             assert!(matches!(Operator::new(&a), Operator::Compact(_)));
             assert!(y0.iter().zip(&y1).all(|(p, q)| p.to_bits() == q.to_bits()), "{nrows} × {ncols}");
         }
+    }
+
+    /// The compact product reads `x` unchecked: a matrix with a column past `ncols` (the
+    /// fields are public) is refused when the compact copy is made, not read out of bounds.
+    #[test]
+    #[should_panic(expected = "a column index is not below")]
+    fn a_column_past_the_matrix_is_refused_before_the_unchecked_product() {
+        let mut a = CsrMatrix::from_rows(3, vec![vec![(0, 1.0)], vec![(1, 1.0), (2, 1.0)], vec![(2, 1.0)]]);
+        a.col_idx[2] = 3;
+        let _ = SpmvMatrix::new(&a);
+    }
+
+    #[test]
+    #[should_panic(expected = "row starts of a CSR matrix")]
+    fn row_starts_past_the_entries_are_refused_before_the_unchecked_product() {
+        let mut a = CsrMatrix::from_rows(3, vec![vec![(0, 1.0)], vec![(1, 1.0)], vec![(2, 1.0)]]);
+        a.row_ptr[3] = 4;
+        let _ = SpmvMatrix::new(&a);
     }
 
     fn random_matrix(nrows: usize, ncols: usize, per_row: usize, seed: u64) -> CsrMatrix {

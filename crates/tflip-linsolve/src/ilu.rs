@@ -71,22 +71,40 @@ impl Ilu0 {
             }
             row_ptr.push(entries.len() as u32);
         }
+        // What `apply` reads unchecked: the lower part of row i is columns below i, the upper
+        // part columns above i and below n, and the row slices lie inside `entries`.
+        let ok = upper_start.len() == n
+            && (0..n).all(|i| {
+                let (lo, mid, hi) = (row_ptr[i] as usize, upper_start[i] as usize, row_ptr[i + 1] as usize);
+                lo <= mid
+                    && mid <= hi
+                    && entries[lo..mid].iter().all(|&(c, _)| (c as usize) < i)
+                    && entries[mid..hi].iter().all(|&(c, _)| (c as usize) > i && (c as usize) < n)
+            });
+        if !ok {
+            return Err(SolveError::Factorization("ILU(0): a row without a diagonal or with unsorted columns".into()));
+        }
         Ok(Ilu0 { n, row_ptr, upper_start, entries, inv_diag })
     }
 
     /// `x ← U⁻¹ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
+        assert_eq!(x.len(), self.n, "ILU(0): a vector of {} for {} rows", x.len(), self.n);
+        // SAFETY (both solves): every column is below n = x.len() (checked in `compact`; the
+        // fields are private and never changed). The solves are serial and this is their
+        // innermost loop.
+        let at = |x: &[f64], c: u32| unsafe { *x.get_unchecked(c as usize) };
         for i in 0..self.n {
             let mut s = x[i];
             for &(c, v) in &self.entries[self.row_ptr[i] as usize..self.upper_start[i] as usize] {
-                s -= v as f64 * x[c as usize];
+                s -= v as f64 * at(x, c);
             }
             x[i] = s;
         }
         for i in (0..self.n).rev() {
             let mut s = x[i];
             for &(c, v) in &self.entries[self.upper_start[i] as usize..self.row_ptr[i + 1] as usize] {
-                s -= v as f64 * x[c as usize];
+                s -= v as f64 * at(x, c);
             }
             x[i] = s * self.inv_diag[i];
         }
@@ -277,6 +295,23 @@ mod tests {
         let ilu = worst(&eliminate(&a, 0.0).unwrap());
         assert!(milu < 1e-12, "MILU(0) row sums off by {milu:e}");
         assert!(ilu > 0.01, "ILU(0) row sums off by only {ilu:e}");
+    }
+
+    /// The triangular solves read `x` unchecked: factors with a column off their triangle
+    /// (in the lower part at or right of the diagonal, or past the last row) are a typed
+    /// error when the preconditioner is built, never an out-of-bounds read.
+    #[test]
+    fn factors_off_the_triangles_are_refused_before_the_unchecked_solves() {
+        let a = poisson(3);
+        assert!(Ilu0::compact(&a, eliminate(&a, 0.0).unwrap()).is_ok());
+        for (row, bad_col) in [(4, 26), (4, 27), (20, 1000)] {
+            let (mut lu, diag) = eliminate(&a, 0.0).unwrap();
+            // Row 4's first entry is in its lower part; row 20's last in its upper part.
+            let p = if row == 4 { lu.row_ptr[row] } else { lu.row_ptr[row + 1] - 1 };
+            lu.col_idx[p] = bad_col;
+            let out = Ilu0::compact(&a, (lu, diag));
+            assert!(matches!(out, Err(SolveError::Factorization(_))), "row {row}, column {bad_col}: {:?}", out.map(|_| ()));
+        }
     }
 
     /// The safeguard: a row whose dropped fill would all but cancel its pivot keeps the

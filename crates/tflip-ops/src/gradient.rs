@@ -145,27 +145,28 @@ pub fn t_gradient_values(
         return g;
     }
     let t = point.tensor(ctx);
-    // Per direction d: the raw gradient's terms (w, q(cell)), generated if any wanted
-    // component has t_cd ≠ 0 (the terms t_gradient_each would generate for it).
-    let mut terms = [[(0.0, 0.0); crate::linform::LINFORM_CAP]; 3];
-    let mut len = [0usize; 3];
+    // Per direction d, the raw gradient's terms (w, q(cell)), generated once if any wanted
+    // component has t_cd ≠ 0 (the terms t_gradient_each would generate for it), each added
+    // as it comes to every such component: per component the same sums in the same order
+    // (d, then the terms) as summing its own terms, with no buffer of them.
     for d in Axis::ALL {
-        if comps.iter().enumerate().any(|(k, comp)| wanted[k] && t[(comp.index(), d.index())] != 0.0) {
-            let (buf, n) = (&mut terms[d.index()], &mut len[d.index()]);
-            raw_gradient_each(method, ctx, point, d, &mut |c, w| {
-                buf[*n] = (w, q(c));
-                *n += 1;
-            });
-        }
-    }
-    for (k, comp) in comps.iter().enumerate().filter(|(k, _)| wanted[*k]) {
-        for d in Axis::ALL {
+        // The wanted components with t_cd ≠ 0, in order.
+        let (mut ks, mut m) = ([(0usize, 0.0f64); 3], 0);
+        for (k, comp) in comps.iter().enumerate() {
             let tcd = t[(comp.index(), d.index())];
-            if tcd != 0.0 {
-                for &(w, qc) in &terms[d.index()][..len[d.index()]] {
+            if wanted[k] && tcd != 0.0 {
+                ks[m] = (k, tcd);
+                m += 1;
+            }
+        }
+        if m > 0 {
+            let ks = &ks[..m];
+            raw_gradient_each(method, ctx, point, d, &mut |c, w| {
+                let qc = q(c);
+                for &(k, tcd) in ks {
                     g[k] += tcd * w * qc;
                 }
-            }
+            });
         }
     }
     g

@@ -229,36 +229,38 @@ impl Point {
         let (comps, _) = self.components();
         comps.map(|comp| self.status_of(comp, &classes))
     }
-    /// The classes of the incident cells ([`Self::incident`]' order); `Empty` past the
-    /// point's count (neither fluid nor solid, so the rules below ignore them).
+    /// The classes of the incident cells ([`Self::incident`]' order) and their count;
+    /// `Empty` past the count (neither fluid nor solid, so the rules below ignore them).
     #[inline]
-    fn incident_classes(&self, ctx: &impl CellView) -> [CellClass; 8] {
+    fn incident_classes(&self, ctx: &impl CellView) -> ([CellClass; 8], usize) {
         let (cells, n) = self.incident();
-        std::array::from_fn(|i| if i < n { ctx.class(cells[i]) } else { CellClass::Empty })
+        (std::array::from_fn(|i| if i < n { ctx.class(cells[i]) } else { CellClass::Empty }), n)
     }
     /// The boundary rule itself, on the incident cells' classes.
     #[inline]
-    fn status_of(&self, comp: Axis, classes: &[CellClass; 8]) -> ComponentStatus {
-        if !classes.contains(&CellClass::Fluid) {
+    fn status_of(&self, comp: Axis, classes: &([CellClass; 8], usize)) -> ComponentStatus {
+        // Only the point's own incident cells (2, 4 or 8; the rest are padding).
+        let (classes, n) = (&classes.0, classes.1);
+        if !classes[..n].contains(&CellClass::Fluid) {
             return ComponentStatus::Inactive;
         }
-        let s = classes.map(|c| c == CellClass::Solid);
+        let s = |i: usize| classes[i] == CellClass::Solid;
         let neumann = match *self {
             // Eq. 3.17: a face with a solid incident cell.
-            Point::Face { .. } => s[0] || s[1],
-            // Eqs. 4.10–4.11: a solid on each side of the line normal to `comp`.
+            Point::Face { .. } => s(0) || s(1),
+            // Eqs. 4.10–4.11: a solid on each side of the line normal to `comp` (incident
+            // cells c00, c10, c01, c11).
             Point::Edge { along, .. } => {
                 let (a, _) = along.others();
-                let [c00, c10, c01, c11, ..] = s;
                 if comp == a {
-                    (c00 || c10) && (c01 || c11)
+                    (s(0) || s(1)) && (s(2) || s(3))
                 } else {
-                    (c00 || c01) && (c10 || c11)
+                    (s(0) || s(2)) && (s(1) || s(3))
                 }
             }
             // The same rule one dimension up: every one of the four pairs across the corner
             // along `comp` has a solid cell.
-            Point::Corner { .. } => corner_pairs(&s, comp).all(|(p, m)| p || m),
+            Point::Corner { .. } => corner_pairs(&classes.map(|c| c == CellClass::Solid), comp).all(|(p, m)| p || m),
         };
         if neumann {
             ComponentStatus::Neumann

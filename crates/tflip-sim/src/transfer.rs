@@ -67,12 +67,19 @@ fn split_planes<'a, T>(mut v: &'a mut [T], plane: usize, ranges: &[(usize, usize
 type Acc = [f64; 3];
 
 /// Add one particle's weights on `lattice` to its samples in `a` (sample `idx` at
-/// `a[idx − off]`): the weight sum, then the weighted components `c` (one or two).
+/// `a[idx − off]`): the weight sum, then the weighted components `c` (one or two), in the
+/// block's visit order, samples of weight 0 skipped.
 #[inline(always)]
 fn accumulate<const N: usize>(st: &PointStencil, lattice: &Lattice, a: &mut [Acc], off: usize, c: [f64; N]) {
-    st.for_each(lattice, |idx, w| {
+    let b = st.block(lattice);
+    // One bounds check for the 8 samples (this is P2G's innermost loop): every index below is
+    // in `b.first ..= b.last()`.
+    let a = &mut a[b.first - off..=b.last() - off];
+    b.for_each(|idx, w| {
         if w != 0.0 {
-            let s = &mut a[idx - off];
+            // SAFETY: `idx ∈ b.first ..= b.last()` (the block's samples), so `idx − b.first`
+            // is below the slice's length `b.last() − b.first + 1`.
+            let s = unsafe { a.get_unchecked_mut(idx - b.first) };
             s[0] += w;
             for k in 0..N {
                 s[1 + k] += w * c[k];
