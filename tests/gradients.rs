@@ -206,3 +206,38 @@ fn the_point_walk_visits_every_point_touching_fluid_once() {
         }
     }
 }
+
+/// The divergence kernel (each cell's surface terms translated from the origin cell) is bit
+/// for bit `divergence` at every cell — interior and border, fluid or not — for every
+/// method, on velocities with every stored component random, and on a velocity lacking the
+/// method's edges (where both read those as 0).
+#[test]
+fn the_translated_divergence_kernel_is_the_divergence() {
+    use tflip::grid::layout::{velocity_components, Layout};
+    use tflip::grid::StaggeredVelocity;
+    use tflip::ops::divergence::{divergence, DivergenceKernel};
+    let mut methods = Method::ALL_DEFAULT.to_vec();
+    methods.push(Method::FaceEdgeCorner);
+    methods.push(Method::FACE_LITERAL);
+    for seed in 0..3 {
+        let (classes, field) = random_world(seed);
+        let ctx = OpContext::new(&classes, &field);
+        let dims = classes.dims;
+        let mut rng = common::Rng::new(100 + seed);
+        for method in &methods {
+            for layout in [method.layout(), Layout::FacesEdgesCorners, Layout::Faces] {
+                let mut vel = StaggeredVelocity::zeros(dims, layout);
+                for c in velocity_components(&dims, layout) {
+                    for u in vel.component_mut(c.storage) {
+                        *u = rng.uniform() * 4.0 - 2.0;
+                    }
+                }
+                let kernel = DivergenceKernel::new(*method, &vel);
+                for c in dims.cells() {
+                    let (got, want) = (kernel.at(&ctx, c), divergence(*method, &ctx, &vel, c));
+                    assert_eq!(got.to_bits(), want.to_bits(), "{method} on {layout:?} at {c:?}: {got} vs {want}");
+                }
+            }
+        }
+    }
+}

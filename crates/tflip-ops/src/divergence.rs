@@ -17,7 +17,8 @@
 //! pairs of an edge component are cut it is exactly the Neumann edge of eqs. 4.10–4.11.
 use crate::method::Method;
 use crate::point::{cell_corners, cell_edges, cell_faces, CellView, OpContext, Point};
-use tflip_grid::{Axis, Cell, StaggeredVelocity};
+use tflip_grid::layout::velocity_components;
+use tflip_grid::{Axis, Cell, CellClass, GridDims, StaggeredVelocity};
 
 /// One surface term: `coef × (stored component comp at point)`.
 #[derive(Clone, Copy, Debug)]
@@ -102,4 +103,102 @@ pub fn divergence(method: Method, ctx: &OpContext, vel: &StaggeredVelocity, c: C
         }
     });
     s
+}
+
+/// One surface term of [`DivergenceKernel`], translated to the cell at the origin.
+#[derive(Clone, Copy)]
+struct TranslatedTerm<'v> {
+    /// The stored array of the term's component, and its lattice's row and plane lengths.
+    values: &'v [f64],
+    sx: usize,
+    sxy: usize,
+    /// The term's point minus the cell, in that lattice's coordinates (each 0 or 1).
+    at: [usize; 3],
+    coef: f64,
+    /// Edge and corner terms: the partner cell's offset from the cell, and its linear one.
+    has_partner: bool,
+    partner_offset: Cell,
+    partner_index: isize,
+}
+
+/// [`divergence`] at many cells of one grid and velocity. A cell's surface terms are the
+/// same up to translation (points, partner cells, components, coefficients), so they are
+/// taken once from [`for_each_surface_term`] at the origin cell and applied at each cell by
+/// linear index: the same terms in the same order, the same sum, the bits of [`divergence`].
+/// On the grid's border layer, where partner cells can lie outside (solid there), their
+/// classes are looked up by coordinates; a velocity without the method's points takes
+/// [`divergence`] itself (which reads those as 0).
+pub struct DivergenceKernel<'v> {
+    method: Method,
+    vel: &'v StaggeredVelocity,
+    dims: GridDims,
+    /// `None`: the velocity lacks points the method reads (they count as 0 there).
+    terms: Option<Vec<TranslatedTerm<'v>>>,
+}
+
+impl<'v> DivergenceKernel<'v> {
+    pub fn new(method: Method, vel: &'v StaggeredVelocity) -> Self {
+        let dims = vel.faces.dims;
+        if vel.layout() < method.layout() {
+            return DivergenceKernel { method, vel, dims, terms: None };
+        }
+        let (nx, ny) = (dims.nx as isize, dims.ny as isize);
+        let components = velocity_components(&dims, vel.layout());
+        let mut terms = Vec::new();
+        for_each_surface_term(method, dims.h, [0, 0, 0], |t| {
+            let storage = t.point.storage(t.comp).expect("a surface term's component is stored at its point");
+            let lattice = components.iter().find(|c| c.storage == storage).expect("the layout stores the method's points").lattice;
+            let at = t.point.at();
+            let values = vel.component(storage);
+            assert_eq!(values.len(), lattice.len(), "divergence kernel: the array of {storage:?}");
+            let p = t.partner.unwrap_or([0; 3]);
+            terms.push(TranslatedTerm {
+                values,
+                sx: lattice.shape[0],
+                sxy: lattice.plane(),
+                at: at.map(|v| v as usize),
+                coef: t.coef,
+                has_partner: t.partner.is_some(),
+                partner_offset: p,
+                partner_index: p[0] as isize + nx * (p[1] as isize + ny * p[2] as isize),
+            });
+        });
+        DivergenceKernel { method, vel, dims, terms: Some(terms) }
+    }
+
+    /// The divergence at cell `c` (1/s), bit for bit [`divergence`].
+    #[inline]
+    pub fn at(&self, ctx: &OpContext, c: Cell) -> f64 {
+        let n = self.dims.n();
+        let Some(terms) = self.terms.as_ref() else {
+            return divergence(self.method, ctx, self.vel, c);
+        };
+        assert!(
+            ctx.dims.n() == n && self.dims.contains(c),
+            "divergence kernel: cell {c:?} or classes of a {:?} grid for a {n:?} one",
+            ctx.dims.n()
+        );
+        let ci = self.dims.index(c) as isize;
+        if (0..3).all(|d| c[d] >= 1 && c[d] + 2 <= n[d] as i64) {
+            // An interior cell's partners are inside the grid: read their classes by index.
+            self.sum(terms, c, |t| ctx.classes.classes[(ci + t.partner_index) as usize] != CellClass::Solid)
+        } else {
+            self.sum(terms, c, |t| !ctx.solid([0, 1, 2].map(|d| c[d] + t.partner_offset[d])))
+        }
+    }
+
+    /// The sum of the active terms at cell `c` (a cell's points are inside their lattices),
+    /// `open(term)` for a term with a partner cell saying it is not solid.
+    #[inline(always)]
+    fn sum(&self, terms: &[TranslatedTerm], c: Cell, open: impl Fn(&TranslatedTerm) -> bool) -> f64 {
+        let cu = c.map(|v| v as usize);
+        let mut s = -0.0;
+        for t in terms {
+            if !t.has_partner || open(t) {
+                let i = (cu[0] + t.at[0]) + t.sx * (cu[1] + t.at[1]) + t.sxy * (cu[2] + t.at[2]);
+                s += t.coef * t.values[i];
+            }
+        }
+        s
+    }
 }

@@ -271,16 +271,33 @@ impl Point {
     /// The stored value of component `comp` (0 when the layout has no such point).
     #[inline]
     pub fn value(&self, vel: &StaggeredVelocity, comp: Axis) -> f64 {
+        debug_assert!(self.storage(comp).is_some(), "{self:?} stores no {comp:?} component");
         match *self {
-            Point::Face { axis, at } => {
-                debug_assert_eq!(axis, comp);
-                vel.faces.get(axis, at)
-            }
+            Point::Face { axis, at } => vel.faces.get(axis, at),
             Point::Edge { along, at } => vel.edges.as_ref().map_or(0.0, |e| e.get(along, comp, at)),
             Point::Corner { at } => vel.corners.as_ref().map_or(0.0, |c| {
                 let l = tflip_grid::Lattice::corners(&vel.faces.dims);
                 l.index(at).map_or(0.0, |i| c[comp.index()][i])
             }),
+        }
+    }
+    /// The array component `comp` of this point is stored in (the inverse of
+    /// [`Self::of_sample`]); `None` for a component the point does not store.
+    #[inline]
+    pub fn storage(&self, comp: Axis) -> Option<Storage> {
+        let (comps, n) = self.components();
+        let k = comps[..n].iter().position(|c| *c == comp)?;
+        Some(match *self {
+            Point::Face { axis, .. } => Storage::Face(axis),
+            Point::Edge { along, .. } => Storage::Edge { along, slot: k },
+            Point::Corner { .. } => Storage::Corner(comp),
+        })
+    }
+    /// The point's sample coordinates on its lattice.
+    #[inline]
+    pub fn at(&self) -> Cell {
+        match *self {
+            Point::Face { at, .. } | Point::Edge { at, .. } | Point::Corner { at } => at,
         }
     }
     /// Position in metres.

@@ -2,7 +2,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 use tflip_grid::{CellClass, StaggeredVelocity};
-use tflip_ops::divergence::divergence;
+use tflip_ops::divergence::DivergenceKernel;
 use tflip_ops::{Method, OpContext};
 
 /// `max |div|` and `Σ |div|` over fluid cells, 1/s (Figures 26–27 plot these per frame).
@@ -21,9 +21,10 @@ impl DivergenceStats {
 /// The method's divergence (eq. 3.10 or 4.12) at every fluid cell, in cell-index order.
 pub fn divergence_field(method: Method, ctx: &OpContext, vel: &StaggeredVelocity) -> Vec<f64> {
     let dims = ctx.dims;
+    let kernel = DivergenceKernel::new(method, vel);
     (0..dims.num_cells())
         .into_par_iter()
         .filter(|&i| ctx.classes.classes[i] == CellClass::Fluid)
-        .map(|i| divergence(method, ctx, vel, dims.cell(i)))
+        .map(|i| kernel.at(ctx, dims.cell(i)))
         .collect()
 }
