@@ -63,9 +63,13 @@ impl GridDims {
     pub fn num_cells(&self) -> usize {
         self.nx * self.ny * self.nz
     }
+    /// Whether `c` is a cell of the grid. A negative coordinate cast to `usize` wraps to at
+    /// least 2⁶³, above any grid size, so one unsigned compare per axis covers both ends
+    /// (every class lookup tests this: 5 % of a profiled run's instructions with the signed
+    /// test).
     #[inline]
     pub fn contains(&self, c: Cell) -> bool {
-        c[0] >= 0 && c[1] >= 0 && c[2] >= 0 && (c[0] as usize) < self.nx && (c[1] as usize) < self.ny && (c[2] as usize) < self.nz
+        (c[0] as usize) < self.nx && (c[1] as usize) < self.ny && (c[2] as usize) < self.nz
     }
     /// Linear index of an in-grid cell (x fastest).
     #[inline]
@@ -96,4 +100,28 @@ impl GridDims {
 #[inline]
 pub fn offset(a: Cell, b: [i64; 3]) -> Cell {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The unsigned test of `contains` (and the lattices' `staggered_index`) against the
+    /// plain signed one, at and around both ends of every axis and far outside.
+    #[test]
+    fn contains_is_the_signed_range_test() {
+        let dims = GridDims::new([3, 1, 4], 1.0);
+        let values = [i64::MIN, -(1 << 40), -2, -1, 0, 1, 2, 3, 4, 5, 1 << 40, i64::MAX];
+        for &x in &values {
+            for &y in &values {
+                for &z in &values {
+                    let c = [x, y, z];
+                    let want = (0..3).all(|d| c[d] >= 0 && c[d] < dims.n()[d] as i64);
+                    assert_eq!(dims.contains(c), want, "{c:?}");
+                    assert_eq!(dims.try_index(c).is_some(), want, "{c:?}");
+                    assert_eq!(crate::layout::staggered_index(dims.n(), c).is_some(), want, "{c:?}");
+                }
+            }
+        }
+    }
 }

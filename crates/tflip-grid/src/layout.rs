@@ -27,7 +27,8 @@ pub fn staggered_cell(shape: [usize; 3], idx: usize) -> Cell {
 /// Linear index of `c` in an array of `shape` (x fastest), `None` outside.
 #[inline]
 pub fn staggered_index(shape: [usize; 3], c: Cell) -> Option<usize> {
-    if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < shape[a]) {
+    // One unsigned compare per axis: a negative coordinate wraps to at least 2⁶³.
+    if (0..3).all(|a| (c[a] as usize) < shape[a]) {
         Some(c[0] as usize + shape[0] * (c[1] as usize + shape[1] * c[2] as usize))
     } else {
         None
