@@ -405,15 +405,22 @@ impl<'a> LatticeValues<'a> {
 /// sample `(kx, ky, kz)` is `first + kx step[0] + ky step[1] + kz step[2]` with weight
 /// `w[0][kx] · (w[1][ky] · w[2][kz])` (a step is 0 along an axis where both indices were
 /// clamped to one sample). The one addressing of the block: the visit, the trilinear kernel
-/// and P2G's accumulation use it.
+/// and P2G's accumulation use it. Its fields are private: a block comes only from a
+/// [`PointStencil`], whose indices lie in its lattice, so every sample it visits lies in
+/// `first() ..= last()` (P2G's unchecked accumulation relies on that).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Block {
-    pub first: usize,
-    pub step: [usize; 3],
-    pub w: [[f64; 2]; 3],
+    first: usize,
+    step: [usize; 3],
+    w: [[f64; 2]; 3],
 }
 
 impl Block {
+    /// The block's first sample (its smallest index).
+    #[inline(always)]
+    pub fn first(&self) -> usize {
+        self.first
+    }
     /// The block at the per-axis weights (rows of `sx`, planes of `sxy` samples).
     #[inline(always)]
     fn of([ax, ay, az]: [&AxisWeights; 3], sx: usize, sxy: usize) -> Self {

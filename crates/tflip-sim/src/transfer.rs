@@ -73,13 +73,14 @@ type Acc = [f64; 3];
 fn accumulate<const N: usize>(st: &PointStencil, lattice: &Lattice, a: &mut [Acc], off: usize, c: [f64; N]) {
     let b = st.block(lattice);
     // One bounds check for the 8 samples (this is P2G's innermost loop): every index below is
-    // in `b.first ..= b.last()`.
-    let a = &mut a[b.first - off..=b.last() - off];
+    // in `b.first() ..= b.last()`.
+    let first = b.first();
+    let a = &mut a[first - off..=b.last() - off];
     b.for_each(|idx, w| {
         if w != 0.0 {
-            // SAFETY: `idx ∈ b.first ..= b.last()` (the block's samples), so `idx − b.first`
-            // is below the slice's length `b.last() − b.first + 1`.
-            let s = unsafe { a.get_unchecked_mut(idx - b.first) };
+            // SAFETY: `idx ∈ first ..= b.last()` (a block's samples, see `Block`), so
+            // `idx − first` is below the slice's length `b.last() − first + 1`.
+            let s = unsafe { a.get_unchecked_mut(idx - first) };
             s[0] += w;
             for k in 0..N {
                 s[1 + k] += w * c[k];
