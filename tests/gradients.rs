@@ -113,6 +113,14 @@ fn wall_rows_are_classical_for_identity() {
     }
 }
 
+/// Every method: the four defaults, the 27-point method and the face method's literal reading.
+fn every_method() -> Vec<Method> {
+    let mut methods = Method::ALL_DEFAULT.to_vec();
+    methods.push(Method::FaceEdgeCorner);
+    methods.push(Method::FACE_LITERAL);
+    methods
+}
+
 /// Random classes (fluid, empty, solid) and random SPD tensors on a small grid.
 fn random_world(seed: u64) -> (CellClasses, TensorField) {
     let dims = GridDims::new([5, 4, 6], 0.5);
@@ -148,10 +156,7 @@ fn point_gradient_values_are_the_summed_terms() {
         let ctx = OpContext::new(&classes, &field);
         let p: Vec<f64> = (0..classes.dims.num_cells()).map(|i| ((i * 7919) % 101) as f64 / 13.0 - 3.0).collect();
         let q = |c: [i64; 3]| classes.dims.try_index(c).map_or(0.0, |i| if classes.classes[i] == CellClass::Fluid { p[i] } else { 0.0 });
-        let mut methods = Method::ALL_DEFAULT.to_vec();
-        methods.push(Method::FaceEdgeCorner);
-        methods.push(Method::FACE_LITERAL);
-        for method in methods {
+        for method in every_method() {
             for pl in velocity_points(&classes.dims, method.layout()) {
                 let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
                 for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
@@ -216,15 +221,12 @@ fn the_translated_divergence_kernel_is_the_divergence() {
     use tflip::grid::layout::{velocity_components, Layout};
     use tflip::grid::StaggeredVelocity;
     use tflip::ops::divergence::{divergence, DivergenceKernel};
-    let mut methods = Method::ALL_DEFAULT.to_vec();
-    methods.push(Method::FaceEdgeCorner);
-    methods.push(Method::FACE_LITERAL);
     for seed in 0..3 {
         let (classes, field) = random_world(seed);
         let ctx = OpContext::new(&classes, &field);
         let dims = classes.dims;
         let mut rng = common::Rng::new(100 + seed);
-        for method in &methods {
+        for method in every_method() {
             for layout in [method.layout(), Layout::FacesEdgesCorners, Layout::Faces] {
                 let mut vel = StaggeredVelocity::zeros(dims, layout);
                 for c in velocity_components(&dims, layout) {
@@ -232,9 +234,9 @@ fn the_translated_divergence_kernel_is_the_divergence() {
                         *u = rng.uniform() * 4.0 - 2.0;
                     }
                 }
-                let kernel = DivergenceKernel::new(*method, &vel);
+                let kernel = DivergenceKernel::new(method, &vel);
                 for c in dims.cells() {
-                    let (got, want) = (kernel.at(&ctx, c), divergence(*method, &ctx, &vel, c));
+                    let (got, want) = (kernel.at(&ctx, c), divergence(method, &ctx, &vel, c));
                     assert_eq!(got.to_bits(), want.to_bits(), "{method} on {layout:?} at {c:?}: {got} vs {want}");
                 }
             }

@@ -285,13 +285,12 @@ impl Point {
     /// [`Self::of_sample`]); `None` for a component the point does not store.
     #[inline]
     pub fn storage(&self, comp: Axis) -> Option<Storage> {
-        let (comps, n) = self.components();
-        let k = comps[..n].iter().position(|c| *c == comp)?;
-        Some(match *self {
-            Point::Face { axis, .. } => Storage::Face(axis),
-            Point::Edge { along, .. } => Storage::Edge { along, slot: k },
-            Point::Corner { .. } => Storage::Corner(comp),
-        })
+        match *self {
+            Point::Face { axis, .. } => (comp == axis).then_some(Storage::Face(axis)),
+            // The slot rule `EdgeField::get` (and so `value`) reads edges by.
+            Point::Edge { along, .. } => tflip_grid::EdgeField::slot(along, comp).map(|slot| Storage::Edge { along, slot }),
+            Point::Corner { .. } => Some(Storage::Corner(comp)),
+        }
     }
     /// The point's sample coordinates on its lattice.
     #[inline]
