@@ -212,6 +212,34 @@ fn the_point_walk_visits_every_point_touching_fluid_once() {
     }
 }
 
+/// `Point::statuses` is `Point::status` of each of the point's own components, in their
+/// order, and `Inactive` past their count, at every point of every lattice of random worlds
+/// (interior, border, solid, fluid and empty neighbourhoods).
+#[test]
+fn statuses_are_each_components_status() {
+    use tflip::grid::layout::{velocity_components, Layout};
+    for seed in 0..3 {
+        let (classes, field) = random_world(20 + seed);
+        let ctx = OpContext::new(&classes, &field);
+        let mut seen = [0usize; 3];
+        for c in velocity_components(&classes.dims, Layout::FacesEdgesCorners) {
+            for (_, at) in c.lattice.samples_in([0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]]) {
+                let point = Point::of_sample(c.storage, at);
+                let (comps, n) = point.components();
+                let got = point.statuses(&ctx);
+                for k in 0..3 {
+                    let want = if k < n { point.status(&ctx, comps[k]) } else { ComponentStatus::Inactive };
+                    assert_eq!(got[k], want, "{point:?} component {k}");
+                }
+                for st in &got[..n] {
+                    seen[*st as usize] += 1;
+                }
+            }
+        }
+        assert!(seen.iter().all(|&s| s > 0), "world {seed}: every status occurs ({seen:?})");
+    }
+}
+
 /// The divergence kernel (each cell's surface terms translated from the origin cell) is bit
 /// for bit `divergence` at every cell — interior and border, fluid or not — for every
 /// method, on velocities with every stored component random, and on a velocity lacking the

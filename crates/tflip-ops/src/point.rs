@@ -221,13 +221,16 @@ impl Point {
     pub fn status(&self, ctx: &impl CellView, comp: Axis) -> ComponentStatus {
         self.status_of(comp, &self.incident_classes(ctx))
     }
-    /// The status of every stored component ([`Self::components`]' order), the incident
-    /// cells' classes looked up once.
+    /// The status of every stored component ([`Self::components`]' order; `Inactive` past
+    /// their count), the incident cells' classes looked up once.
     #[inline]
     pub fn statuses(&self, ctx: &impl CellView) -> [ComponentStatus; 3] {
         let classes = self.incident_classes(ctx);
-        let (comps, _) = self.components();
-        comps.map(|comp| self.status_of(comp, &classes))
+        let (comps, n) = self.components();
+        // Only the point's own components: the padding repeats one (a face's three entries
+        // are its one component), and evaluating it was a third of the point walks' status
+        // work.
+        std::array::from_fn(|k| if k < n { self.status_of(comps[k], &classes) } else { ComponentStatus::Inactive })
     }
     /// The classes of the incident cells ([`Self::incident`]' order) and their count;
     /// `Empty` past the count (neither fluid nor solid, so the rules below ignore them).
