@@ -124,6 +124,27 @@ fn p2g_is_the_hat_kernel_average_of_eq_2_44() {
     }
 }
 
+/// Particles filling only some cell planes (P2G accumulates only the planes they touch):
+/// every sample is still the hat-kernel average, and 0 where no particle reaches — for slabs
+/// at the floor, at the top, starting on an even and on an odd plane, one plane thick.
+#[test]
+fn p2g_is_the_hat_kernel_average_for_particles_in_a_few_planes() {
+    let dims = GridDims::new([4, 3, 10], 0.5);
+    let ext = dims.n().map(|v| v as f64 * dims.h);
+    let mut rng = Rng::new(29);
+    for (z0, z1) in [(3, 5), (0, 1), (8, 10), (4, 5), (5, 6), (2, 7)] {
+        for layout in LAYOUTS {
+            let mut p = Particles::default();
+            for _ in 0..300 {
+                let x = [rng.range(0.0, ext[0]), rng.range(0.0, ext[1]), rng.range(z0 as f64 * dims.h, z1 as f64 * dims.h)];
+                p.push(x, [rng.range(-1.0, 1.0), rng.range(-2.0, 2.0), rng.range(-0.5, 3.0)]);
+            }
+            let checked = check_hat_kernel_average(&dims, &mut p, layout);
+            assert!(checked > 50, "planes {z0}..{z1}, {layout:?}: the test must hit weighted samples ({checked})");
+        }
+    }
+}
+
 /// Particles on cell walls (`k h` and one ulp either side, where the bin's `x / h` and the
 /// stencil's `x · (1/h)` can floor to neighbouring cells) and up to a cell outside the grid,
 /// where the clamped bins and the clamped stencil meet. Samples whose weights are all at

@@ -280,11 +280,23 @@ pub struct PointStencil {
     grid: [usize; 3],
 }
 
-impl PointStencil {
+/// What a [`PointStencil`] needs of a grid — its cells per axis and `1 / h` — taken once
+/// for many points: the particle loops make a stencil per particle (per RK3 stage), and
+/// dividing by `h` each time put a division on their critical path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StencilGrid {
+    n: [usize; 3],
+    inv_h: f64,
+}
+
+impl StencilGrid {
+    pub fn new(dims: &GridDims) -> Self {
+        StencilGrid { n: dims.n(), inv_h: 1.0 / dims.h }
+    }
+    /// The stencil of the point `x` (m).
     #[inline(always)]
-    pub fn new(dims: &GridDims, x: [f64; 3]) -> Self {
-        let n = dims.n();
-        let inv_h = 1.0 / dims.h;
+    pub fn at(&self, x: [f64; 3]) -> PointStencil {
+        let (n, inv_h) = (self.n, self.inv_h);
         let mut axes = [[AxisWeights::default(); 2]; 3];
         for d in 0..3 {
             // One floor per axis: the half-offset lattice's `s − ½` (exact in f64 for any
@@ -297,6 +309,15 @@ impl PointStencil {
             axes[d][1] = AxisWeights::of(s1, i1, n[d] as i64 - 1);
         }
         PointStencil { axes, grid: n }
+    }
+}
+
+impl PointStencil {
+    /// The stencil of the point `x` (m) on `dims` ([`StencilGrid::at`]; a loop over many
+    /// points takes the [`StencilGrid`] once).
+    #[inline(always)]
+    pub fn new(dims: &GridDims, x: [f64; 3]) -> Self {
+        StencilGrid::new(dims).at(x)
     }
     /// Cells per axis of the grid the stencil was built for.
     #[inline(always)]

@@ -19,5 +19,5 @@ mod tensor;
 pub use cells::{CellClass, CellClasses, RowExtents};
 pub use dims::{offset, Axis, Cell, GridDims};
 pub use fields::{EdgeField, FaceField, StaggeredVelocity};
-pub use layout::{staggered_cell, Lattice, Layout, Offset27, PointStencil};
+pub use layout::{staggered_cell, Lattice, Layout, Offset27, PointStencil, StencilGrid};
 pub use tensor::{Tensor, TensorError, TensorField, WestinMeasures};

@@ -16,7 +16,7 @@
 use crate::particles::{cell_of, Particles};
 use crate::transfer::{VelocitySampler, PARTICLE_CHUNK};
 use rayon::prelude::*;
-use tflip_grid::{CellClass, CellClasses, GridDims, Lattice, PointStencil, StaggeredVelocity, TensorField};
+use tflip_grid::{CellClass, CellClasses, GridDims, Lattice, PointStencil, StaggeredVelocity, StencilGrid, TensorField};
 
 /// How the deflection acts (scene key `effects.tensor_advection_reading`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -130,9 +130,10 @@ pub fn advect(p: &mut Particles, vel: &StaggeredVelocity, solids: &CellClasses, 
     let hi = [dims.nx, dims.ny, dims.nz].map(|n| n as f64 * dims.h);
     let margin = 1e-9 * dims.h;
     let sampler = VelocitySampler::new(vel);
+    let grid = StencilGrid::new(&dims);
     // A stage: the velocity k (with the deflection) and the deflection's acceleration a.
     let k = |x: [f64; 3]| {
-        let st = PointStencil::new(&dims, x);
+        let st = grid.at(x);
         let u = sampler.at(&st);
         match deflection {
             None => (u, [0.0; 3]),

@@ -16,7 +16,10 @@
 //! P2G walks particles sorted by cell ([`crate::particles::sort_by_cell`]) in blocks of two
 //! cell z-planes. A particle in cell plane `k` touches sample planes `k − 1 ..= k + 1` on
 //! every lattice, so block `b` (cell planes `2b, 2b + 1`) writes sample planes
-//! `2b − 1 ..= 2b + 2` only: blocks of equal parity write disjoint plane ranges. The even
+//! `2b − 1 ..= 2b + 2` only: blocks of equal parity write disjoint plane ranges. Only the
+//! blocks from the first to the last holding particles are walked, and only the sample planes
+//! they write are accumulated and divided out (every other sample gets no contribution, so
+//! it is 0 as before). The even
 //! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
 //! sorted order. A block holding most of a pass's particles (a flat fluid on the floor) has
 //! its lattices split between threads, each group accumulating the same particles in the
@@ -26,7 +29,7 @@
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
 use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
-use tflip_grid::{Axis, GridDims, PointStencil, StaggeredVelocity};
+use tflip_grid::{Axis, GridDims, PointStencil, StaggeredVelocity, StencilGrid};
 
 /// One accumulation lattice of P2G: the lattice and up to two of the components it stores
 /// (one for a face lattice, two for an edge lattice; the corner lattice's three are two jobs,
@@ -95,18 +98,34 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
     assert_eq!(bins.total(), p.len(), "P2G: cell bins do not match the particles (sort them first)");
     let comps = velocity_components(dims, layout);
     let jobs = jobs(&comps);
-    let mut acc: Vec<Vec<Acc>> = jobs.iter().map(|j| vec![[0.0; 3]; j.lattice.len()]).collect();
+    let mut out = StaggeredVelocity::zeros(*dims, layout);
     let [nx, ny, nz] = dims.n();
-    let blocks = nz.div_ceil(2);
     // The particles of block `b` (cell planes 2b, 2b + 1).
     let block_particles = |b: usize| bins.range(2 * b * nx * ny, (2 * b + 2).min(nz) * nx * ny);
+    // Only the blocks holding particles, and on each lattice only the sample planes they
+    // touch, are accumulated (the rest of the output stays 0, as it would with no
+    // contribution): a liquid resting on the floor fills a few of the planes.
+    let held: Vec<usize> = (0..nz.div_ceil(2)).filter(|&b| !block_particles(b).is_empty()).collect();
+    let (Some(&first_block), Some(&last_block)) = (held.first(), held.last()) else { return out };
+    // Sample planes `lo..hi` of a lattice with `planes` planes: those blocks
+    // `first_block..=last_block` write.
+    let span = |planes: usize| ((2 * first_block).saturating_sub(1), (2 * last_block + 3).min(planes));
+    let mut acc: Vec<Vec<Acc>> = jobs
+        .iter()
+        .map(|j| {
+            let (lo, hi) = span(j.lattice.shape[2]);
+            vec![[0.0; 3]; (hi - lo) * j.lattice.plane()]
+        })
+        .collect();
     for parity in 0..2 {
-        let ids: Vec<usize> = (parity..blocks).step_by(2).collect();
+        let ids: Vec<usize> = (first_block..=last_block).filter(|b| b % 2 == parity).collect();
         // Per block, its plane range of every job's accumulator.
         let mut slabs: Vec<Vec<&mut [Acc]>> = ids.iter().map(|_| Vec::with_capacity(jobs.len())).collect();
         for (job, a) in jobs.iter().zip(acc.iter_mut()) {
             let planes = job.lattice.shape[2];
-            let ranges: Vec<(usize, usize)> = ids.iter().map(|&b| ((2 * b).saturating_sub(1), (2 * b + 3).min(planes))).collect();
+            // Relative to the accumulator's first plane.
+            let (lo, _) = span(planes);
+            let ranges: Vec<(usize, usize)> = ids.iter().map(|&b| ((2 * b).saturating_sub(1) - lo, (2 * b + 3).min(planes) - lo)).collect();
             for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, job.lattice.plane(), &ranges)) {
                 slab.push(chunk);
             }
@@ -140,27 +159,36 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                 out
             })
             .collect();
+        let grid = StencilGrid::new(dims);
         tasks.into_par_iter().for_each(|(b, first, mut slab)| {
             let z0 = (2 * b).saturating_sub(1);
+            // The task's jobs as the particle loop reads them: plain values (lattice, first
+            // sample of the slab, the velocity components summed), no lookups per particle.
+            let kernels: Vec<(Lattice, usize, [usize; 2], bool)> = jobs[first..first + slab.len()]
+                .iter()
+                .map(|j| {
+                    let c = [j.comps[0].0.index(), j.comps.get(1).map_or(0, |c| c.0.index())];
+                    (j.lattice, z0 * j.lattice.plane(), c, j.comps.len() == 2)
+                })
+                .collect();
             for i in block_particles(b) {
-                let st = PointStencil::new(dims, p.x[i]);
+                let st = grid.at(p.x[i]);
                 let v = p.v[i];
-                for (job, a) in jobs[first..].iter().zip(slab.iter_mut()) {
-                    let off = z0 * job.lattice.plane();
-                    let c0 = v[job.comps[0].0.index()];
+                for ((lattice, off, c, two), a) in kernels.iter().zip(slab.iter_mut()) {
                     // A face lattice's job has one component: its third sum is never read.
-                    match job.comps.get(1) {
-                        None => accumulate(&st, &job.lattice, a, off, [c0]),
-                        Some(c) => accumulate(&st, &job.lattice, a, off, [c0, v[c.0.index()]]),
+                    if *two {
+                        accumulate(&st, lattice, a, *off, [v[c[0]], v[c[1]]]);
+                    } else {
+                        accumulate(&st, lattice, a, *off, [v[c[0]]]);
                     }
                 }
             }
         });
     }
-    let mut out = StaggeredVelocity::zeros(*dims, layout);
     for (job, a) in jobs.iter().zip(&acc) {
+        let (lo, hi) = span(job.lattice.shape[2]);
         for (s, &(_, k)) in job.comps.iter().enumerate() {
-            let dst = out.component_mut(comps[k].storage);
+            let dst = &mut out.component_mut(comps[k].storage)[lo * job.lattice.plane()..hi * job.lattice.plane()];
             dst.par_iter_mut().zip(a.par_iter()).for_each(|(u, r)| {
                 *u = if r[0] > 0.0 { r[1 + s] / r[0] } else { 0.0 };
             });
@@ -234,7 +262,12 @@ impl<'a> VelocitySampler<'a> {
     /// Panics if `st` was built for another grid.
     #[inline(always)]
     pub fn at(&self, st: &PointStencil) -> [f64; 3] {
-        assert!(st.grid() == self.dims.n(), "velocity sampler: a point stencil of a {:?} grid on a {:?} one", st.grid(), self.dims.n());
+        // Compared axis by axis: the stencil was just stored, and the whole-array compare
+        // loaded it as one 16-byte vector from its three 8-byte stores, which cannot be
+        // store-forwarded (the profile's hottest instruction in advection and G2P sat just
+        // after that load; no change in wall time was measurable on this machine).
+        let (g, n) = (st.grid(), self.dims.n());
+        assert!(g[0] == n[0] && g[1] == n[1] && g[2] == n[2], "velocity sampler: a point stencil of a {g:?} grid on a {n:?} one");
         // SAFETY (every `at` below): each part is the lattice of `self.dims` with the offsets
         // named (checked in `new`), and `st` was built for that grid (checked above).
         let [fx, fy, fz] = &self.faces;
@@ -286,9 +319,10 @@ pub fn grid_to_particles(p: &mut Particles, new: &StaggeredVelocity, saved: &Sta
         w.component_mut(c.storage).par_iter_mut().zip(n.par_iter().zip(old.par_iter())).for_each(|(u, (n, o))| *u = n - (1.0 - alpha) * o);
     }
     let sw = VelocitySampler::new(&w);
+    let grid = StencilGrid::new(&dims);
     p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(vs, xs)| {
         for (v, x) in vs.iter_mut().zip(xs) {
-            let iw = sw.at(&PointStencil::new(&dims, *x));
+            let iw = sw.at(&grid.at(*x));
             for d in 0..3 {
                 v[d] = (1.0 - alpha) * v[d] + iw[d];
             }
