@@ -57,7 +57,28 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let out = match cli.command {
+    // The command runs on a worker of the pool (the pool's size is rayon's default: the
+    // RAYON_NUM_THREADS variable, else the cores), so the serial parts between parallel
+    // loops do not compete for a core with the workers going idle.
+    let pool = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("tflip: error: thread pool: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let out = pool.install(|| dispatch(cli.command));
+    match out {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tflip: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(command: Command) -> Result<(), String> {
+    match command {
         Command::Mask(a) => mask_cmd::run(a),
         Command::BenchProjection(a) => bench::run(a),
         Command::BenchStep(a) => bench_step::run(a),
@@ -74,12 +95,5 @@ fn main() -> ExitCode {
         Command::Sweep(a) => harness_cmd::sweep(a),
         Command::DesignLayer(a) => harness_cmd::design_layer(a),
         Command::Cfl(a) => harness_cmd::cfl(a),
-    };
-    match out {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("tflip: error: {e}");
-            ExitCode::FAILURE
-        }
     }
 }

@@ -25,6 +25,24 @@ fn run_writes_frames_index_and_metrics() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The command runs inside its own thread pool (main.rs); that pool still takes its size
+/// from RAYON_NUM_THREADS, as rayon's global one does (`bench-step` prints the count it ran
+/// with).
+#[test]
+fn the_thread_count_follows_rayon_num_threads() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/scenes/pool_small.toml");
+    for n in ["1", "3"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_tflip"))
+            .args(["bench-step", scene, "--steps", "1"])
+            .env("RAYON_NUM_THREADS", n)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(text.contains(&format!(", {n} rayon threads,")), "RAYON_NUM_THREADS={n}: {text}");
+    }
+}
+
 #[test]
 fn run_reports_bad_input() {
     let (ok, err) = tflip(&["run", "/nonexistent/scene.toml"]);

@@ -282,7 +282,8 @@ pub struct PointStencil {
 
 /// What a [`PointStencil`] needs of a grid — its cells per axis and `1 / h` — taken once
 /// for many points: the particle loops make a stencil per particle (per RK3 stage), and
-/// dividing by `h` each time put a division on their critical path.
+/// with `PointStencil::new` inside them the compiler reloaded `h` and divided by it for each
+/// stencil (it cannot move the load past the loops' writes).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StencilGrid {
     n: [usize; 3],

@@ -228,8 +228,8 @@ impl Point {
         let classes = self.incident_classes(ctx);
         let (comps, n) = self.components();
         // Only the point's own components: the padding repeats one (a face's three entries
-        // are its one component), and evaluating it was a third of the point walks' status
-        // work.
+        // are its one component), and evaluating it was more than half of `status_of`'s
+        // instructions in the point walks.
         std::array::from_fn(|k| if k < n { self.status_of(comps[k], &classes) } else { ComponentStatus::Inactive })
     }
     /// The classes of the incident cells ([`Self::incident`]' order) and their count;
