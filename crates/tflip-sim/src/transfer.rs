@@ -107,9 +107,10 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
     // contribution): a liquid resting on the floor fills a few of the planes.
     let held: Vec<usize> = (0..nz.div_ceil(2)).filter(|&b| !block_particles(b).is_empty()).collect();
     let (Some(&first_block), Some(&last_block)) = (held.first(), held.last()) else { return out };
-    // Sample planes `lo..hi` of a lattice with `planes` planes: those blocks
-    // `first_block..=last_block` write.
-    let span = |planes: usize| ((2 * first_block).saturating_sub(1), (2 * last_block + 3).min(planes));
+    // The sample planes `lo..hi` block `b` writes on a lattice of `planes` planes (see the
+    // module docs), and those all the blocks `first_block..=last_block` write.
+    let block_planes = |b: usize, planes: usize| ((2 * b).saturating_sub(1), (2 * b + 3).min(planes));
+    let span = |planes: usize| (block_planes(first_block, planes).0, block_planes(last_block, planes).1);
     let mut acc: Vec<Vec<Acc>> = jobs
         .iter()
         .map(|j| {
@@ -125,7 +126,13 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             let planes = job.lattice.shape[2];
             // Relative to the accumulator's first plane.
             let (lo, _) = span(planes);
-            let ranges: Vec<(usize, usize)> = ids.iter().map(|&b| ((2 * b).saturating_sub(1) - lo, (2 * b + 3).min(planes) - lo)).collect();
+            let ranges: Vec<(usize, usize)> = ids
+                .iter()
+                .map(|&b| {
+                    let (z0, z1) = block_planes(b, planes);
+                    (z0 - lo, z1 - lo)
+                })
+                .collect();
             for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, job.lattice.plane(), &ranges)) {
                 slab.push(chunk);
             }
@@ -161,14 +168,13 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             .collect();
         let grid = StencilGrid::new(dims);
         tasks.into_par_iter().for_each(|(b, first, mut slab)| {
-            let z0 = (2 * b).saturating_sub(1);
             // The task's jobs as the particle loop reads them: plain values (lattice, first
             // sample of the slab, the velocity components summed), no lookups per particle.
             let kernels: Vec<(Lattice, usize, [usize; 2], bool)> = jobs[first..first + slab.len()]
                 .iter()
                 .map(|j| {
                     let c = [j.comps[0].0.index(), j.comps.get(1).map_or(0, |c| c.0.index())];
-                    (j.lattice, z0 * j.lattice.plane(), c, j.comps.len() == 2)
+                    (j.lattice, block_planes(b, j.lattice.shape[2]).0 * j.lattice.plane(), c, j.comps.len() == 2)
                 })
                 .collect();
             for i in block_particles(b) {
