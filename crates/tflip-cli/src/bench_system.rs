@@ -106,6 +106,17 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
             }
         };
         let py_total = pyamg.as_ref().map(|v| v["setup_s"].as_f64().unwrap_or(0.0) + v["solve_s"].as_f64().unwrap_or(0.0));
+        // The AMG solvers build their hierarchy inside the timed solve, as PyAMG's total
+        // includes its setup; the hierarchy is also built once alone, just before, to show
+        // its share (the same deterministic hierarchy the solve builds).
+        let amg_setup = if a.solvers.iter().any(|k| matches!(k, SolverKind::PcgAmg | SolverKind::BicgstabAmg)) {
+            let t = Instant::now();
+            let h = tflip_linsolve::Amg::new(&m);
+            let s = t.elapsed().as_secs_f64();
+            h.ok().map(|_| s)
+        } else {
+            None
+        };
         for &kind in &a.solvers {
             if kind.needs_spd() && !symmetric {
                 println!("| {name} | {} | {} | {} | – | – | – | skipped: unsymmetric |", m.nrows, m.nnz(), kind.name());
@@ -115,12 +126,15 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
             let t = Instant::now();
             let r = kind.build(params).solve(&m, &b, &mut x);
             let s = t.elapsed().as_secs_f64();
+            let label = match (kind, amg_setup) {
+                (SolverKind::PcgAmg | SolverKind::BicgstabAmg, Some(setup)) => format!("{} (setup {setup:.3} s)", kind.name()),
+                _ => kind.name().to_string(),
+            };
             match r {
                 Ok(info) => println!(
-                    "| {name} | {} | {} | {} | {s:.3} | {} | {:.2e} | {} |",
+                    "| {name} | {} | {} | {label} | {s:.3} | {} | {:.2e} | {} |",
                     m.nrows,
                     m.nnz(),
-                    kind.name(),
                     info.iterations,
                     info.rel_residual,
                     py_total.map_or("–".into(), |p| format!("{:.2}", p / s))

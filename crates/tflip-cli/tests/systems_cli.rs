@@ -35,6 +35,14 @@ fn exported_system_is_complete_and_solves_in_bench_system() {
         let res: f64 = r.split('|').nth(7).unwrap().trim().parse().unwrap_or_else(|_| panic!("no residual in {r}"));
         assert!(res <= 1e-10, "{r}");
     }
+    // The AMG rows name the hierarchy's own setup time, a part of the solve's.
+    let (ok, out, err) = tflip(&["bench-system", d, "--solvers", "bicgstab-amg"]);
+    assert!(ok, "{err}");
+    let row = out.lines().find(|l| l.contains("| bicgstab-amg (setup ")).unwrap_or_else(|| panic!("no AMG row with its setup: {out}"));
+    let cols: Vec<&str> = row.split('|').map(str::trim).collect();
+    let setup: f64 = cols[4].trim_start_matches("bicgstab-amg (setup ").trim_end_matches(" s)").parse().unwrap_or_else(|_| panic!("{row}"));
+    let total: f64 = cols[5].parse().unwrap_or_else(|_| panic!("{row}"));
+    assert!(setup > 0.0 && setup.is_finite() && total > 0.0, "{row}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
