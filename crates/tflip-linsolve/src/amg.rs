@@ -380,7 +380,10 @@ fn spectral_radius(a: &CsrMatrix, inv_diag: &[f64]) -> f64 {
 
 /// `max_i Σ_j |a_ij| / a_ii`, an upper bound of the spectral radius of `D⁻¹A`.
 fn gershgorin(a: &CsrMatrix, inv_diag: &[f64]) -> f64 {
-    (0..a.nrows).map(|i| a.row(i).1.iter().map(|v| v.abs()).sum::<f64>() * inv_diag[i]).fold(0.0, f64::max)
+    // Each row's sum in its order; the maximum is exact in any order, so the parallel
+    // reduction gives the serial one's bits.
+    let row = |i: usize| a.row(i).1.iter().map(|v| v.abs()).sum::<f64>() * inv_diag[i];
+    (0..a.nrows).into_par_iter().with_min_len(1024).map(row).reduce(|| 0.0, f64::max)
 }
 
 fn inverse_diagonal(a: &CsrMatrix) -> Result<Vec<f64>, SolveError> {

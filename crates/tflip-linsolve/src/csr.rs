@@ -45,14 +45,30 @@ impl SpmvMatrix {
                 && a.col_idx.len() == a.vals.len(),
             "SpmvMatrix: the row starts of a CSR matrix do not run from 0 to its entry count"
         );
-        assert!(a.col_idx.iter().all(|&c| c < a.ncols), "SpmvMatrix: a column index is not below {}", a.ncols);
-        Some(SpmvMatrix {
-            nrows: a.nrows,
-            ncols: a.ncols,
-            row_ptr: a.row_ptr.iter().map(|&p| p as u32).collect(),
-            col_idx: a.col_idx.iter().map(|&c| c as u32).collect(),
-            vals: a.vals.clone(),
-        })
+        // The entries' check and copies in parallel for a large matrix (a Krylov solve and an
+        // AMG's finest level each copy it once per solve; on the rotated 64³ system the
+        // level's copies and Gershgorin bound were 15 % of the finest level's setup); plain
+        // copies, so the same values either way.
+        let (ncols, big) = (a.ncols, a.nnz() > 8 * crate::kernels::SERIAL_MAX);
+        let chunk = crate::kernels::CHUNK;
+        let narrow = |v: &[usize]| -> Vec<u32> {
+            if big {
+                v.par_iter().with_min_len(chunk).map(|&c| c as u32).collect()
+            } else {
+                v.iter().map(|&c| c as u32).collect()
+            }
+        };
+        let cols_ok =
+            if big { a.col_idx.par_chunks(chunk).all(|ch| ch.iter().all(|&c| c < ncols)) } else { a.col_idx.iter().all(|&c| c < ncols) };
+        assert!(cols_ok, "SpmvMatrix: a column index is not below {ncols}");
+        let vals = if big {
+            let mut v = Vec::with_capacity(a.nnz());
+            v.par_extend(a.vals.par_iter().with_min_len(chunk).copied());
+            v
+        } else {
+            a.vals.clone()
+        };
+        Some(SpmvMatrix { nrows: a.nrows, ncols, row_ptr: narrow(&a.row_ptr), col_idx: narrow(&a.col_idx), vals })
     }
     /// `y_i ← f(i, y_i, (A x)_i)`, each row summed in [`CsrMatrix::mul_vec`]'s order: the fused
     /// update has the bits of the product followed by the elementwise `f`.
@@ -325,6 +341,19 @@ mod tests {
     fn a_column_past_the_matrix_is_refused_before_the_unchecked_product() {
         let mut a = CsrMatrix::from_rows(3, vec![vec![(0, 1.0)], vec![(1, 1.0), (2, 1.0)], vec![(2, 1.0)]]);
         a.col_idx[2] = 3;
+        let _ = SpmvMatrix::new(&a);
+    }
+
+    /// The same refusal on the parallel check (over 8 × SERIAL_MAX entries), the bad column
+    /// in the last entry.
+    #[test]
+    #[should_panic(expected = "a column index is not below")]
+    fn a_column_past_a_large_matrix_is_refused_before_the_unchecked_product() {
+        let n = 8 * crate::kernels::SERIAL_MAX / 3 + 10;
+        let mut a = CsrMatrix::from_rows(n, (0..n).map(|i| vec![(i, 2.0), ((i + 1) % n, -1.0), ((i + 7) % n, -0.5)]).collect());
+        assert!(a.nnz() > 8 * crate::kernels::SERIAL_MAX);
+        let last = a.nnz() - 1;
+        a.col_idx[last] = n;
         let _ = SpmvMatrix::new(&a);
     }
 
