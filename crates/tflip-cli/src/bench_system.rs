@@ -109,7 +109,7 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
         // The AMG solvers build their hierarchy inside the timed solve, as PyAMG's total
         // includes its setup; the hierarchy is also built once alone, just before, to show
         // its share (the same deterministic hierarchy the solve builds).
-        let amg_setup = if a.solvers.iter().any(|k| matches!(k, SolverKind::PcgAmg | SolverKind::BicgstabAmg)) {
+        let amg_setup = if a.solvers.iter().any(|k| k.uses_amg()) {
             let t = Instant::now();
             let h = tflip_linsolve::Amg::new(&m);
             let s = t.elapsed().as_secs_f64();
@@ -126,8 +126,8 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
             let t = Instant::now();
             let r = kind.build(params).solve(&m, &b, &mut x);
             let s = t.elapsed().as_secs_f64();
-            let label = match (kind, amg_setup) {
-                (SolverKind::PcgAmg | SolverKind::BicgstabAmg, Some(setup)) => format!("{} (setup {setup:.3} s)", kind.name()),
+            let label = match amg_setup {
+                Some(setup) if kind.uses_amg() => format!("{} (setup {setup:.3} s)", kind.name()),
                 _ => kind.name().to_string(),
             };
             match r {

@@ -14,6 +14,10 @@ pub struct CsrMatrix {
 /// Rows per parallel task of the sparse matrix–vector product.
 const SPMV_ROWS: usize = 1024;
 
+/// Matrices with more stored entries than this are multiplied, checked and copied in
+/// parallel; smaller ones on the calling thread (waking the pool costs more than the work).
+const PARALLEL_NNZ: usize = 8 * crate::kernels::SERIAL_MAX;
+
 /// A CSR matrix stored for the product only, with `u32` column indices and row starts: 12
 /// bytes per stored entry where [`CsrMatrix`] moves 16, and the product is memory-bound. Built
 /// once per solve (or per AMG level); its product sums each row in the same order as
@@ -49,7 +53,7 @@ impl SpmvMatrix {
         // AMG's finest level each copy it once per solve; on the rotated 64³ system the
         // level's copies and Gershgorin bound were 15 % of the finest level's setup); plain
         // copies, so the same values either way.
-        let (ncols, big) = (a.ncols, a.nnz() > 8 * crate::kernels::SERIAL_MAX);
+        let (ncols, big) = (a.ncols, a.nnz() > PARALLEL_NNZ);
         let chunk = crate::kernels::CHUNK;
         let narrow = |v: &[usize]| -> Vec<u32> {
             if big {
@@ -93,7 +97,7 @@ impl SpmvMatrix {
 /// `y_i ← f(i, y_i, row(i))` over fixed row blocks, in parallel when the matrix has enough
 /// entries to pay for waking the pool (elementwise per row: deterministic).
 fn update_rows(nnz: usize, y: &mut [f64], row: impl Fn(usize) -> f64 + Sync, f: impl Fn(usize, f64, f64) -> f64 + Sync) {
-    if nnz <= 8 * crate::kernels::SERIAL_MAX {
+    if nnz <= PARALLEL_NNZ {
         for (i, yi) in y.iter_mut().enumerate() {
             *yi = f(i, *yi, row(i));
         }
@@ -310,7 +314,7 @@ mod tests {
     use super::*;
 
     /// The compact product gives the bits of the plain one, on the serial path (small) and
-    /// the parallel one (over 8 × SERIAL_MAX entries), rectangular included.
+    /// the parallel one (over `PARALLEL_NNZ` entries), rectangular included.
     #[test]
     fn the_compact_product_has_the_plain_bits() {
         let mut state = 0x9e3779b97f4a7c15u64;
@@ -344,14 +348,14 @@ mod tests {
         let _ = SpmvMatrix::new(&a);
     }
 
-    /// The same refusal on the parallel check (over 8 × SERIAL_MAX entries), the bad column
+    /// The same refusal on the parallel check (over `PARALLEL_NNZ` entries), the bad column
     /// in the last entry.
     #[test]
     #[should_panic(expected = "a column index is not below")]
     fn a_column_past_a_large_matrix_is_refused_before_the_unchecked_product() {
-        let n = 8 * crate::kernels::SERIAL_MAX / 3 + 10;
+        let n = PARALLEL_NNZ / 3 + 10;
         let mut a = CsrMatrix::from_rows(n, (0..n).map(|i| vec![(i, 2.0), ((i + 1) % n, -1.0), ((i + 7) % n, -0.5)]).collect());
-        assert!(a.nnz() > 8 * crate::kernels::SERIAL_MAX);
+        assert!(a.nnz() > PARALLEL_NNZ);
         let last = a.nnz() - 1;
         a.col_idx[last] = n;
         let _ = SpmvMatrix::new(&a);

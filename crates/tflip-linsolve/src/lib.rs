@@ -115,6 +115,10 @@ impl SolverKind {
             SolverKind::PcgAmg => "pcg-amg",
         }
     }
+    /// Whether the solver's preconditioner is the AMG hierarchy ([`Amg`]).
+    pub fn uses_amg(self) -> bool {
+        matches!(self, SolverKind::BicgstabAmg | SolverKind::PcgAmg)
+    }
     /// Whether the solver requires a symmetric positive definite matrix.
     pub fn needs_spd(self) -> bool {
         matches!(self, SolverKind::PcgIc0 | SolverKind::PcgJacobi | SolverKind::PcgMilu0 | SolverKind::PcgAmg)
