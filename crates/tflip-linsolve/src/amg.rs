@@ -148,39 +148,6 @@ struct Work {
     xc: Vec<f64>,
 }
 
-/// Sparse product `A B`, each row accumulated in a fixed order (so the result does not
-/// depend on how rows are split among threads).
-pub fn spgemm(a: &CsrMatrix, b: &CsrMatrix) -> CsrMatrix {
-    assert_eq!(a.ncols, b.nrows);
-    // Scratch accumulators per rayon job; a row marks the columns it touches with its own
-    // index, so nothing an earlier row left behind is read.
-    let init = || (vec![usize::MAX; b.ncols], vec![0.0; b.ncols], Vec::new());
-    // Row i of A B has at most Σ_k |row k of B| entries over the k of row i of A.
-    let bound = |rows: std::ops::Range<usize>| {
-        a.col_idx[a.row_ptr[rows.start]..a.row_ptr[rows.end]].iter().map(|&k| b.row_ptr[k + 1] - b.row_ptr[k]).sum()
-    };
-    CsrMatrix::par_build(a.nrows, b.ncols, bound, init, |(marker, acc, touched): &mut (Vec<usize>, Vec<f64>, Vec<usize>), i, cols, vals| {
-        touched.clear();
-        let (ac, av) = a.row(i);
-        for (k, x) in ac.iter().zip(av) {
-            let (bc, bv) = b.row(*k);
-            for (j, y) in bc.iter().zip(bv) {
-                if marker[*j] != i {
-                    marker[*j] = i;
-                    acc[*j] = 0.0;
-                    touched.push(*j);
-                }
-                acc[*j] += x * y;
-            }
-        }
-        touched.sort_unstable();
-        for &j in touched.iter() {
-            cols.push(j);
-            vals.push(acc[j]);
-        }
-    })
-}
-
 /// When a coupling is strong (only attracting, i.e. negative, couplings ever are: a
 /// positive off-diagonal is a repelling coupling that constant interpolation must not
 /// bridge).
@@ -369,9 +336,15 @@ fn spectral_radius(a: &CsrMatrix, inv_diag: &[f64]) -> f64 {
         if nv == 0.0 {
             break;
         }
-        v.iter_mut().for_each(|x| *x /= nv);
-        a.mul_vec(&v, &mut w);
-        w.iter_mut().zip(inv_diag).for_each(|(x, d)| *x *= d);
+        // Elementwise (in parallel for a long vector: the same bits).
+        let unit = |x: &mut f64| *x /= nv;
+        if n > crate::kernels::SERIAL_MAX {
+            v.par_iter_mut().with_min_len(crate::kernels::CHUNK).for_each(unit);
+        } else {
+            v.iter_mut().for_each(unit);
+        }
+        // (A v)_i d_i, the product and the scaling in one pass.
+        a.mul_update(&v, &mut w, |i, _, s| s * inv_diag[i]);
         rho = crate::norm2(&w);
         std::mem::swap(&mut v, &mut w);
     }
@@ -421,24 +394,14 @@ impl Amg {
             let filtered = filter(&cur, &strong);
             let inv_diag_f = inverse_diagonal(&filtered)?;
             let omega = 4.0 / (3.0 * spectral_radius(&filtered, &inv_diag_f));
-            let t = CsrMatrix {
-                nrows: cur.nrows,
-                ncols: nc,
-                row_ptr: (0..=cur.nrows).collect(),
-                col_idx: agg.clone(),
-                vals: vec![1.0; cur.nrows],
-            };
-            let mut s = filtered;
-            for i in 0..s.nrows {
-                let (lo, hi) = (s.row_ptr[i], s.row_ptr[i + 1]);
-                for p in lo..hi {
-                    let delta = if s.col_idx[p] == i { 1.0 } else { 0.0 };
-                    s.vals[p] = delta - omega * inv_diag_f[i] * s.vals[p];
-                }
-            }
-            let p = spgemm(&s, &t);
+            let t = CsrMatrix { nrows: cur.nrows, ncols: nc, row_ptr: (0..=cur.nrows).collect(), col_idx: agg, vals: vec![1.0; cur.nrows] };
+            // P = S T with S = I − ω D_F⁻¹ A_F, its entries made as the product reads them.
+            let p = filtered.product_map(&t, |i, k, x| {
+                let delta = if k == i { 1.0 } else { 0.0 };
+                delta - omega * inv_diag_f[i] * x
+            });
             let r = p.transpose();
-            let coarse = spgemm(&r, &spgemm(&cur, &p));
+            let coarse = r.product(&cur.product(&p));
             // The smoother's interval must contain the spectrum: a power-iteration estimate
             // can fall short of it (and Chebyshev then amplifies what lies above), so the
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).

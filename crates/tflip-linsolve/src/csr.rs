@@ -41,18 +41,11 @@ impl SpmvMatrix {
         if a.nnz() > u32::MAX as usize || a.ncols > u32::MAX as usize {
             return None;
         }
-        assert!(
-            a.row_ptr.len() == a.nrows + 1
-                && a.row_ptr[0] == 0
-                && a.row_ptr.windows(2).all(|w| w[0] <= w[1])
-                && a.row_ptr[a.nrows] == a.vals.len()
-                && a.col_idx.len() == a.vals.len(),
-            "SpmvMatrix: the row starts of a CSR matrix do not run from 0 to its entry count"
-        );
-        // The entries' check and copies in parallel for a large matrix (a Krylov solve and an
-        // AMG's finest level each copy it once per solve; on the rotated 64³ system the
-        // level's copies and Gershgorin bound were 15 % of the finest level's setup); plain
-        // copies, so the same values either way.
+        a.check("SpmvMatrix");
+        // The copies in parallel for a large matrix (a Krylov solve and an AMG's finest level
+        // each copy it once per solve; on the rotated 64³ system the level's copies and
+        // Gershgorin bound were 15 % of the finest level's setup); plain copies, so the same
+        // values either way.
         let (ncols, big) = (a.ncols, a.nnz() > PARALLEL_NNZ);
         let chunk = crate::kernels::CHUNK;
         let narrow = |v: &[usize]| -> Vec<u32> {
@@ -62,9 +55,6 @@ impl SpmvMatrix {
                 v.iter().map(|&c| c as u32).collect()
             }
         };
-        let cols_ok =
-            if big { a.col_idx.par_chunks(chunk).all(|ch| ch.iter().all(|&c| c < ncols)) } else { a.col_idx.iter().all(|&c| c < ncols) };
-        assert!(cols_ok, "SpmvMatrix: a column index is not below {ncols}");
         let vals = if big {
             let mut v = Vec::with_capacity(a.nnz());
             v.par_extend(a.vals.par_iter().with_min_len(chunk).copied());
@@ -175,6 +165,79 @@ impl CsrMatrix {
         self.vals.len()
     }
 
+    /// Panics (naming `who`) unless the matrix is valid CSR: row starts from 0 to the entry
+    /// count, never decreasing, and every column below `ncols` (checked in parallel for a
+    /// large matrix). The kernels that read entries and vectors unchecked rely on this.
+    pub fn check(&self, who: &str) {
+        assert!(
+            self.row_ptr.len() == self.nrows + 1
+                && self.row_ptr[0] == 0
+                && self.row_ptr.windows(2).all(|w| w[0] <= w[1])
+                && self.row_ptr[self.nrows] == self.vals.len()
+                && self.col_idx.len() == self.vals.len(),
+            "{who}: the row starts of a CSR matrix do not run from 0 to its entry count"
+        );
+        let ncols = self.ncols;
+        let cols_ok = if self.nnz() > PARALLEL_NNZ {
+            self.col_idx.par_chunks(crate::kernels::CHUNK).all(|ch| ch.iter().all(|&c| c < ncols))
+        } else {
+            self.col_idx.iter().all(|&c| c < ncols)
+        };
+        assert!(cols_ok, "{who}: a column index is not below {ncols}");
+    }
+
+    /// The sparse product `A B` (Gustavson: row `i` of the result accumulates `a_ik` times
+    /// row `k` of `B`, over `k` in row `i`'s order, each row's sums in that fixed order; rows
+    /// in parallel, so the result does not depend on the thread count).
+    pub fn product(&self, b: &CsrMatrix) -> CsrMatrix {
+        self.product_map(b, |_, _, x| x)
+    }
+
+    /// `A' B` with `a'_ik = f(i, k, a_ik)` on `A`'s pattern, computed as `A' B` would be
+    /// once `A'` is stored (the same bits), without storing it.
+    pub fn product_map(&self, b: &CsrMatrix, f: impl Fn(usize, usize, f64) -> f64 + Sync) -> CsrMatrix {
+        let a = self;
+        assert_eq!(a.ncols, b.nrows, "product: {} × {} times {} × {}", a.nrows, a.ncols, b.nrows, b.ncols);
+        a.check("product");
+        b.check("product");
+        // The marker holds the last row that touched a column (u32: half the scratch of a
+        // usize marker; `u32::MAX` is no row).
+        assert!(a.nrows < u32::MAX as usize, "product: {} rows do not fit the 32-bit marker", a.nrows);
+        // Scratch per rayon job; a row marks the columns it touches with its own index, so
+        // nothing an earlier row left behind is read.
+        let init = || (vec![u32::MAX; b.ncols], vec![0.0; b.ncols], Vec::<usize>::new());
+        // Row i of A B has at most Σ_k |row k of B| entries over the k of row i of A.
+        let bound = |rows: std::ops::Range<usize>| {
+            a.col_idx[a.row_ptr[rows.start]..a.row_ptr[rows.end]].iter().map(|&k| b.row_ptr[k + 1] - b.row_ptr[k]).sum()
+        };
+        CsrMatrix::par_build(a.nrows, b.ncols, bound, init, |(marker, acc, touched), i, cols, vals| {
+            touched.clear();
+            let mark = i as u32;
+            for p in a.row_ptr[i]..a.row_ptr[i + 1] {
+                // SAFETY (every unchecked read below): both matrices passed `check`, so
+                // `p < a.nnz()`, `k < a.ncols = b.nrows` (`b.row_ptr` has `k + 1`), the row
+                // starts of `b` lie within its entries, and `j < b.ncols`, the length of
+                // `marker` and `acc`.
+                let (k, x) = unsafe { (*a.col_idx.get_unchecked(p), f(i, *a.col_idx.get_unchecked(p), *a.vals.get_unchecked(p))) };
+                let (lo, hi) = unsafe { (*b.row_ptr.get_unchecked(k), *b.row_ptr.get_unchecked(k + 1)) };
+                for q in lo..hi {
+                    let (j, y) = unsafe { (*b.col_idx.get_unchecked(q), *b.vals.get_unchecked(q)) };
+                    let m = unsafe { marker.get_unchecked_mut(j) };
+                    let s = unsafe { acc.get_unchecked_mut(j) };
+                    if *m != mark {
+                        *m = mark;
+                        *s = 0.0;
+                        touched.push(j);
+                    }
+                    *s += x * y;
+                }
+            }
+            touched.sort_unstable();
+            cols.extend_from_slice(touched);
+            vals.extend(touched.iter().map(|&j| acc[j]));
+        })
+    }
+
     /// Entries of row `i` as `(columns, values)`.
     #[inline]
     pub fn row(&self, i: usize) -> (&[usize], &[f64]) {
@@ -222,7 +285,9 @@ impl CsrMatrix {
         row: impl Fn(&mut S, usize, &mut Vec<usize>, &mut Vec<f64>) + Sync,
     ) -> CsrMatrix {
         const BLOCK: usize = 4096;
-        let blocks: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = (0..nrows.div_ceil(BLOCK))
+        // A block's row ends (relative to the block), columns and values.
+        type Block = (Vec<usize>, Vec<usize>, Vec<f64>);
+        let blocks: Vec<Block> = (0..nrows.div_ceil(BLOCK))
             .into_par_iter()
             .map_init(init, |scratch, blk| {
                 let rows = blk * BLOCK..((blk + 1) * BLOCK).min(nrows);
@@ -235,14 +300,33 @@ impl CsrMatrix {
                 (ends, cols, vals)
             })
             .collect();
+        // Each block is copied into its own part of the result, in parallel when large (the
+        // serial copy and the first touch of the result's pages were a few percent of the
+        // AMG setup).
         let nnz: usize = blocks.iter().map(|b| b.1.len()).sum();
-        let (mut row_ptr, mut col_idx, mut vals) = (Vec::with_capacity(nrows + 1), Vec::with_capacity(nnz), Vec::with_capacity(nnz));
+        let mut row_ptr = Vec::with_capacity(nrows + 1);
         row_ptr.push(0);
-        for (ends, c, v) in blocks {
-            let base = col_idx.len();
+        for (ends, _, _) in &blocks {
+            let base = *row_ptr.last().unwrap();
             row_ptr.extend(ends.iter().map(|e| base + e));
-            col_idx.extend(c);
-            vals.extend(v);
+        }
+        let (mut col_idx, mut vals) = (vec![0usize; nnz], vec![0.0; nnz]);
+        let mut parts: Vec<(&mut [usize], &mut [f64], Block)> = Vec::with_capacity(blocks.len());
+        let (mut c_rest, mut v_rest) = (col_idx.as_mut_slice(), vals.as_mut_slice());
+        for b in blocks {
+            let (c, cr) = std::mem::take(&mut c_rest).split_at_mut(b.1.len());
+            let (v, vr) = std::mem::take(&mut v_rest).split_at_mut(b.1.len());
+            parts.push((c, v, b));
+            (c_rest, v_rest) = (cr, vr);
+        }
+        let copy = |(c, v, (_, bc, bv)): (&mut [usize], &mut [f64], Block)| {
+            c.copy_from_slice(&bc);
+            v.copy_from_slice(&bv);
+        };
+        if nnz > PARALLEL_NNZ {
+            parts.into_par_iter().for_each(copy);
+        } else {
+            parts.into_iter().for_each(copy);
         }
         debug_assert!((0..nrows).all(|i| col_idx[row_ptr[i]..row_ptr[i + 1]].windows(2).all(|w| w[0] < w[1])));
         debug_assert!(col_idx.iter().all(|&c| c < ncols));
@@ -289,6 +373,9 @@ impl CsrMatrix {
 
     /// Diagonal entries (0 where not stored).
     pub fn diagonal(&self) -> Vec<f64> {
+        if self.nnz() > PARALLEL_NNZ {
+            return (0..self.nrows).into_par_iter().with_min_len(1024).map(|i| self.get(i, i)).collect();
+        }
         (0..self.nrows).map(|i| self.get(i, i)).collect()
     }
 
@@ -402,7 +489,9 @@ mod tests {
     /// capacity reserved from the exact bound or not at all (the vectors then grow).
     #[test]
     fn par_build_is_from_rows_for_any_thread_count() {
-        let a = random_matrix(20_000, 5_000, 7, 0x9e3779b97f4a7c15);
+        // Over PARALLEL_NNZ entries: the blocks are copied into the result in parallel.
+        let a = random_matrix(40_000, 5_000, 7, 0x9e3779b97f4a7c15);
+        assert!(a.nnz() > PARALLEL_NNZ);
         let copy = |reserve: bool| {
             CsrMatrix::par_build(
                 a.nrows,
@@ -421,6 +510,70 @@ mod tests {
             assert_eq!(pool.install(|| copy(true)), a, "{t} threads");
             assert_eq!(pool.install(|| copy(false)), a, "{t} threads, nothing reserved");
         }
+    }
+
+    /// The sparse product is the dense one, bit for bit: a dense triple loop adds `a_ik b_kj`
+    /// into `(i, j)` over increasing `k`, the order the product sums each entry in. The
+    /// pattern is the entries some `a_ik b_kj` reaches, sorted (an independent count from
+    /// the dense loop). Small (serial) and over PARALLEL_NNZ entries (parallel copy), 1 and 2
+    /// threads.
+    #[test]
+    fn the_sparse_product_is_the_dense_one() {
+        for (n, m, l, per_row) in [(30, 20, 25, 3), (45_000, 3_000, 2_000, 4)] {
+            let a = random_matrix(n, m, per_row, 0x51_7cc1_b727_220a);
+            let b = random_matrix(m, l, 2, 0x2545_f491_4f6c_dd1d);
+            let c = a.product(&b);
+            if n > 1000 {
+                assert!(c.nnz() > PARALLEL_NNZ);
+            }
+            let mut row = vec![0.0; l];
+            let mut hit = vec![false; l];
+            for i in 0..n {
+                row.iter_mut().for_each(|v| *v = 0.0);
+                hit.iter_mut().for_each(|h| *h = false);
+                let (ac, av) = a.row(i);
+                for (k, x) in ac.iter().zip(av) {
+                    let (bc, bv) = b.row(*k);
+                    for (j, y) in bc.iter().zip(bv) {
+                        row[*j] += x * y;
+                        hit[*j] = true;
+                    }
+                }
+                let (cc, cv) = c.row(i);
+                let want: Vec<usize> = (0..l).filter(|&j| hit[j]).collect();
+                assert_eq!(cc, &want[..], "row {i}'s pattern");
+                assert!(cc.iter().zip(cv).all(|(j, v)| v.to_bits() == row[*j].to_bits()), "row {i}'s values");
+            }
+            for t in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+                assert_eq!(pool.install(|| a.product(&b)), c, "{t} threads");
+            }
+        }
+    }
+
+    /// `product_map` is the product of the stored mapped matrix, bit for bit.
+    #[test]
+    fn product_map_is_the_product_of_the_mapped_matrix() {
+        let a = random_matrix(500, 300, 6, 7);
+        let b = random_matrix(300, 200, 3, 11);
+        let f = |i: usize, k: usize, x: f64| if i == k { 1.0 - 0.7 * x } else { -0.3 * x * (1 + i % 5) as f64 };
+        let mut mapped = a.clone();
+        for i in 0..a.nrows {
+            for p in a.row_ptr[i]..a.row_ptr[i + 1] {
+                mapped.vals[p] = f(i, a.col_idx[p], a.vals[p]);
+            }
+        }
+        assert_eq!(a.product_map(&b, f), mapped.product(&b));
+    }
+
+    /// The product reads its operands unchecked: a column past `ncols` is refused first.
+    #[test]
+    #[should_panic(expected = "product: a column index is not below")]
+    fn a_column_past_a_factor_is_refused_before_the_unchecked_product() {
+        let a = random_matrix(20, 10, 3, 3);
+        let mut b = random_matrix(10, 8, 2, 5);
+        b.col_idx[4] = 8;
+        let _ = a.product(&b);
     }
 
     /// The fused update is the product followed by the elementwise function, bit for bit.
