@@ -206,6 +206,23 @@ fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
     assert_eq!(run(1), run(2));
 }
 
+/// The Krylov solvers around an AMG multiply by its finest level's compact copy of the
+/// matrix instead of making their own: that copy's product is the matrix's, bit for bit.
+#[test]
+fn the_amg_fine_operator_is_the_system_matrix() {
+    let dims = GridDims::new([30, 30, 30], 1.0);
+    let mut rng = Rng::new(8);
+    let field = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
+    let a = system(Method::FaceEdge, &field, dims);
+    let x = rhs(a.nrows, 4);
+    let amg = tflip::linsolve::Amg::new(&a).unwrap();
+    assert!(amg.sizes().len() > 2, "a hierarchy of more than one level: {:?}", amg.sizes());
+    let (mut y, mut want) = (vec![0.0; a.nrows], vec![0.0; a.nrows]);
+    amg.fine_operator().expect("the finest level's compact copy").mul_vec(&x, &mut y);
+    a.mul_vec(&x, &mut want);
+    assert!(y.iter().zip(&want).all(|(p, q)| p.to_bits() == q.to_bits()));
+}
+
 /// The multigrid property: PCG + AMG needs nearly the same number of iterations as the grid
 /// is refined (8× the unknowns per doubling), on the isotropic Poisson matrix and on
 /// strongly anisotropic ones (a planar field with λ = 1e-3 and 1e-5 across the layers, a

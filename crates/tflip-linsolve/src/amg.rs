@@ -435,6 +435,14 @@ impl Amg {
         Ok(Amg { levels, coarse_a: cur.into_owned(), coarse, work })
     }
 
+    /// The product by the matrix the hierarchy was built from, through the finest level's
+    /// compact copy (the same bits as [`Operator::new`] of that matrix, without a second
+    /// copy); `None` when there is no such copy (a matrix solved by the dense LU alone, or
+    /// one whose indices do not fit 32 bits).
+    pub fn fine_operator(&self) -> Option<Operator<'static>> {
+        self.levels.first().and_then(|l| l.a.shared())
+    }
+
     /// Unknowns per level, finest first (the last is the dense coarsest level).
     pub fn sizes(&self) -> Vec<usize> {
         self.levels.iter().map(|l| l.a.nrows()).chain([self.coarse_a.nrows]).collect()

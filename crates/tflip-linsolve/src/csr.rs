@@ -103,19 +103,29 @@ fn update_rows(nnz: usize, y: &mut [f64], row: impl Fn(usize) -> f64 + Sync, f: 
 
 /// The product of a matrix through [`SpmvMatrix`] when its indices fit, else through the
 /// matrix (borrowed, or owned by an AMG level): what the solvers' iterations multiply by.
+/// The compact copy is shared (an AMG's finest level and the Krylov iteration around it
+/// multiply by the same copy of the system matrix).
 pub enum Operator<'a> {
-    Compact(SpmvMatrix),
+    Compact(std::sync::Arc<SpmvMatrix>),
     Plain(std::borrow::Cow<'a, CsrMatrix>),
 }
 
 impl<'a> Operator<'a> {
     pub fn new(a: &'a CsrMatrix) -> Self {
-        SpmvMatrix::new(a).map_or(Operator::Plain(std::borrow::Cow::Borrowed(a)), Operator::Compact)
+        SpmvMatrix::new(a).map_or(Operator::Plain(std::borrow::Cow::Borrowed(a)), |m| Operator::Compact(m.into()))
     }
     /// An operator that owns its matrix: the compact copy when it fits (the matrix itself is
     /// then not kept), else the matrix (cloned if borrowed).
     pub fn owned(a: std::borrow::Cow<'_, CsrMatrix>) -> Operator<'static> {
-        SpmvMatrix::new(&a).map_or_else(|| Operator::Plain(std::borrow::Cow::Owned(a.into_owned())), Operator::Compact)
+        SpmvMatrix::new(&a).map_or_else(|| Operator::Plain(std::borrow::Cow::Owned(a.into_owned())), |m| Operator::Compact(m.into()))
+    }
+    /// Another handle on the same compact copy (`None` for a plain matrix, which is not
+    /// copied for sharing).
+    pub fn shared(&self) -> Option<Operator<'static>> {
+        match self {
+            Operator::Compact(m) => Some(Operator::Compact(m.clone())),
+            Operator::Plain(_) => None,
+        }
     }
     pub fn nrows(&self) -> usize {
         match self {
