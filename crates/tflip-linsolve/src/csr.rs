@@ -228,7 +228,8 @@ impl CsrMatrix {
                 // `p < a.nnz()`, `k < a.ncols = b.nrows` (`b.row_ptr` has `k + 1`), the row
                 // starts of `b` lie within its entries, and `j < b.ncols`, the length of
                 // `marker` and `acc`.
-                let (k, x) = unsafe { (*a.col_idx.get_unchecked(p), f(i, *a.col_idx.get_unchecked(p), *a.vals.get_unchecked(p))) };
+                let (k, raw) = unsafe { (*a.col_idx.get_unchecked(p), *a.vals.get_unchecked(p)) };
+                let x = f(i, k, raw);
                 let (lo, hi) = unsafe { (*b.row_ptr.get_unchecked(k), *b.row_ptr.get_unchecked(k + 1)) };
                 for q in lo..hi {
                     let (j, y) = unsafe { (*b.col_idx.get_unchecked(q), *b.vals.get_unchecked(q)) };
