@@ -336,13 +336,7 @@ fn spectral_radius(a: &CsrMatrix, inv_diag: &[f64]) -> f64 {
         if nv == 0.0 {
             break;
         }
-        // Elementwise (in parallel for a long vector: the same bits).
-        let unit = |x: &mut f64| *x /= nv;
-        if n > crate::kernels::SERIAL_MAX {
-            v.par_iter_mut().with_min_len(crate::kernels::CHUNK).for_each(unit);
-        } else {
-            v.iter_mut().for_each(unit);
-        }
+        crate::kernels::map_in_place(&mut v, |x| x / nv);
         // (A v)_i d_i, the product and the scaling in one pass.
         a.mul_update(&v, &mut w, |i, _, s| s * inv_diag[i]);
         rho = crate::norm2(&w);

@@ -39,6 +39,15 @@ pub fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     });
 }
 
+/// `x_i ← f(x_i)` elementwise, in parallel for long vectors (elementwise: deterministic).
+pub fn map_in_place(x: &mut [f64], f: impl Fn(f64) -> f64 + Sync) {
+    if x.len() <= SERIAL_MAX {
+        x.iter_mut().for_each(|v| *v = f(*v));
+        return;
+    }
+    x.par_chunks_mut(CHUNK).for_each(|c| c.iter_mut().for_each(|v| *v = f(*v)));
+}
+
 pub fn all_finite(x: &[f64]) -> bool {
     if x.len() <= SERIAL_MAX {
         return x.iter().all(|v| v.is_finite());
