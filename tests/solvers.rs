@@ -16,6 +16,15 @@ fn system(method: Method, field: &TensorField, dims: GridDims) -> CsrMatrix {
     assemble(method, &OpContext::new(&classes, field)).matrix
 }
 
+/// The face + edge system of an `n`³ box with a random SPD tensor per cell (eigenvalues in
+/// [0.05, 3]).
+fn random_face_edge_system(n: usize, seed: u64) -> CsrMatrix {
+    let dims = GridDims::new([n, n, n], 1.0);
+    let mut rng = Rng::new(seed);
+    let field = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
+    system(Method::FaceEdge, &field, dims)
+}
+
 fn rhs(n: usize, seed: u64) -> Vec<f64> {
     let mut rng = Rng::new(seed);
     (0..n).map(|_| rng.range(-1.0, 1.0)).collect()
@@ -191,10 +200,7 @@ fn amg_refuses_a_non_positive_diagonal_with_a_typed_error() {
 
 #[test]
 fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
-    let dims = GridDims::new([18, 18, 18], 1.0);
-    let mut rng = Rng::new(6);
-    let field = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
-    let a = system(Method::FaceEdge, &field, dims);
+    let a = random_face_edge_system(18, 6);
     let b = rhs(a.nrows, 9);
     let run = |t: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap().install(|| {
@@ -210,10 +216,7 @@ fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
 /// matrix instead of making their own: that copy's product is the matrix's, bit for bit.
 #[test]
 fn the_amg_fine_operator_is_the_system_matrix() {
-    let dims = GridDims::new([30, 30, 30], 1.0);
-    let mut rng = Rng::new(8);
-    let field = TensorField::from_fn(dims, |_| rng.spd(0.05, 3.0));
-    let a = system(Method::FaceEdge, &field, dims);
+    let a = random_face_edge_system(30, 8);
     let x = rhs(a.nrows, 4);
     let amg = tflip::linsolve::Amg::new(&a).unwrap();
     assert!(amg.sizes().len() > 2, "a hierarchy of more than one level: {:?}", amg.sizes());

@@ -62,7 +62,7 @@ impl Bicgstab {
         let tol = self.params.rel_tol;
         // The iterations' products through 32-bit indices (the same bits, fewer bytes); an
         // AMG preconditioner's finest level already holds that copy.
-        let op = prec_operator(&m).unwrap_or_else(|| Operator::new(a));
+        let op = m.operator().unwrap_or_else(|| Operator::new(a));
         let mut it = 0;
         let mut r = initial_residual(a, b, x, warm);
         let (mut p, mut v, mut y, mut s, mut z, mut t) =
@@ -162,15 +162,14 @@ enum Prec {
     Amg(Amg),
 }
 
-/// The compact system matrix an AMG preconditioner shares (see [`Amg::fine_operator`]).
-fn prec_operator(p: &Prec) -> Option<Operator<'static>> {
-    match p {
-        Prec::Amg(m) => m.fine_operator(),
-        _ => None,
-    }
-}
-
 impl Prec {
+    /// The compact system matrix an AMG preconditioner shares (see [`Amg::fine_operator`]).
+    fn operator(&self) -> Option<Operator<'static>> {
+        match self {
+            Prec::Amg(m) => m.fine_operator(),
+            _ => None,
+        }
+    }
     /// `z = M⁻¹ r`.
     fn apply(&mut self, r: &[f64], z: &mut [f64]) {
         match self {
@@ -234,7 +233,7 @@ impl Pcg {
         let tol = self.params.rel_tol;
         // The iterations' products through 32-bit indices (the same bits, fewer bytes); an
         // AMG preconditioner's finest level already holds that copy.
-        let op = prec_operator(&prec).unwrap_or_else(|| Operator::new(a));
+        let op = prec.operator().unwrap_or_else(|| Operator::new(a));
         let mut r = initial_residual(a, b, x, warm);
         let mut z = vec![0.0; n];
         let mut p = vec![0.0; n];
