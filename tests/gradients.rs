@@ -178,6 +178,69 @@ fn point_gradient_values_are_the_summed_terms() {
     }
 }
 
+/// The velocity update's fast path, `GradientKernel`: it serves exactly the points whose
+/// `at` cell has its 3×3×3 neighbourhood inside the grid and free of solid cells, and there
+/// gives `Point::statuses` and `t_gradient_values` on the free components bit for bit — for
+/// every method, pressures held in fluid cells (the update) and in empty ones (the surface
+/// pressure), on grids with a few solid cells scattered through them.
+#[test]
+fn the_gradient_kernel_is_the_general_update() {
+    use tflip::grid::layout::velocity_points;
+    use tflip::ops::gradient::{t_gradient_values, GradientKernel};
+    for seed in 0..3 {
+        let dims = GridDims::new([9, 8, 10], 0.5);
+        let mut rng = common::Rng::new(100 + seed);
+        let mut classes = CellClasses::filled(dims, CellClass::Empty);
+        let mut field = TensorField::identity(dims);
+        for c in dims.cells().collect::<Vec<_>>() {
+            let r = rng.uniform();
+            classes.set(
+                c,
+                if r < 0.015 {
+                    CellClass::Solid
+                } else if r < 0.6 {
+                    CellClass::Fluid
+                } else {
+                    CellClass::Empty
+                },
+            );
+            field.set(c, rng.spd(1e-3, 3.0));
+        }
+        let ctx = OpContext::new(&classes, &field);
+        let p: Vec<f64> = (0..dims.num_cells()).map(|_| rng.uniform() * 4.0 - 2.0).collect();
+        let clear = |at: [i64; 3]| {
+            let n = dims.n();
+            (0..3).all(|d| at[d] >= 1 && at[d] + 2 <= n[d] as i64) && Offset27::all().all(|o| classes.get(o.cell(at)) != CellClass::Solid)
+        };
+        for method in every_method() {
+            let kernel = GradientKernel::new(method, &ctx);
+            let (mut served, mut points) = (0, 0);
+            for held in [CellClass::Fluid, CellClass::Empty] {
+                let q = |c: [i64; 3]| dims.try_index(c).map_or(0.0, |i| if classes.classes[i] == held { p[i] } else { 0.0 });
+                for pl in velocity_points(&dims, method.layout()) {
+                    let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
+                    for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                        let point = Point::of_sample(pl.components[0].storage, at);
+                        let got = kernel.values(&ctx, &point, &comps, held, &p);
+                        points += 1;
+                        assert_eq!(got.is_some(), clear(at), "{method} {point:?}: served");
+                        assert_eq!(kernel.far_from_solids(&point), clear(at), "{method} {point:?}");
+                        let Some((statuses, g)) = got else { continue };
+                        served += 1;
+                        assert_eq!(statuses, point.statuses(&ctx), "{method} {point:?}");
+                        let free = statuses.map(|s| s == ComponentStatus::Free);
+                        let want =
+                            if free.iter().any(|f| *f) { t_gradient_values(method, &ctx, &point, &comps, free, q) } else { [0.0; 3] };
+                        assert_eq!(g.map(f64::to_bits), want.map(f64::to_bits), "{method} {point:?} held in {held:?}");
+                    }
+                }
+            }
+            // The kernel is exercised: a good share of the points is served.
+            assert!(served * 5 > points, "{method}: {served} of {points} points served");
+        }
+    }
+}
+
 /// `for_each_point` visits every point with a fluid incident cell exactly once (and no point
 /// twice), in its row ranges of the fluid cells.
 #[test]

@@ -24,8 +24,8 @@
 //! [`crate::ComponentStatus`]. See docs/deviations.md (D4).
 use crate::linform::LinForm;
 use crate::method::{Method, TangentialAverage};
-use crate::point::{corner_pairs, CellView, Point};
-use tflip_grid::{offset, Axis, Cell};
+use crate::point::{corner_pairs, weighted_tensor_sum, CellView, ComponentStatus, OpContext, Point};
+use tflip_grid::{offset, Axis, Cell, CellClass};
 
 /// `w (q(plus) − q(minus))` for adjacent cells, or nothing if either is solid.
 #[inline]
@@ -137,18 +137,32 @@ pub fn t_gradient_values(
     wanted: [bool; 3],
     q: impl Fn(Cell) -> f64,
 ) -> [f64; 3] {
+    let terms = |d: Axis, f: &mut dyn FnMut(f64, f64)| raw_gradient_each(method, ctx, point, d, &mut |c, w| f(w, q(c)));
+    combine(method, || point.tensor(ctx), comps, wanted, terms)
+}
+
+/// How [`t_gradient_values`] sums a point's raw gradient terms — the one rule, whichever way
+/// the terms are generated: `terms(d, f)` calls `f(w, q)` for each term `w q(cell)` of raw
+/// gradient component `d`, in [`raw_gradient_each`]'s order. Per direction d, the wanted
+/// components with `t_cd ≠ 0` (in order) each add `t_cd w q` as the term comes: per
+/// component the same sums in the same order (d, then the terms) as summing its own terms.
+/// The isotropic method adds component `comp`'s own raw terms `w q` (T ignored).
+#[inline(always)]
+fn combine(
+    method: Method,
+    tensor: impl FnOnce() -> nalgebra::Matrix3<f64>,
+    comps: &[Axis],
+    wanted: [bool; 3],
+    mut terms: impl FnMut(Axis, &mut dyn FnMut(f64, f64)),
+) -> [f64; 3] {
     let mut g = [0.0; 3];
     if method == Method::Isotropic {
         for (k, comp) in comps.iter().enumerate().filter(|(k, _)| wanted[*k]) {
-            raw_gradient_each(method, ctx, point, *comp, &mut |c, w| g[k] += w * q(c));
+            terms(*comp, &mut |w, qc| g[k] += w * qc);
         }
         return g;
     }
-    let t = point.tensor(ctx);
-    // Per direction d, the raw gradient's terms (w, q(cell)), generated once if any wanted
-    // component has t_cd ≠ 0 (the terms t_gradient_each would generate for it), each added
-    // as it comes to every such component: per component the same sums in the same order
-    // (d, then the terms) as summing its own terms, with no buffer of them.
+    let t = tensor();
     for d in Axis::ALL {
         // The wanted components with t_cd ≠ 0, in order.
         let (mut ks, mut m) = ([(0usize, 0.0f64); 3], 0);
@@ -161,8 +175,7 @@ pub fn t_gradient_values(
         }
         if m > 0 {
             let ks = &ks[..m];
-            raw_gradient_each(method, ctx, point, d, &mut |c, w| {
-                let qc = q(c);
+            terms(d, &mut |w, qc| {
                 for &(k, tcd) in ks {
                     g[k] += tcd * w * qc;
                 }
@@ -170,6 +183,202 @@ pub fn t_gradient_values(
         }
     }
     g
+}
+
+/// Every cell open: what [`GradientKernel`] takes the translated terms from.
+struct AllOpen(f64);
+impl CellView for AllOpen {
+    fn h(&self) -> f64 {
+        self.0
+    }
+    fn class(&self, _: Cell) -> CellClass {
+        CellClass::Fluid
+    }
+    fn tensor(&self, _: Cell) -> &nalgebra::Matrix3<f64> {
+        unreachable!("the raw gradient reads no tensor")
+    }
+}
+
+/// One kind of point (faces normal to an axis, edges along one, corners) translated to the
+/// origin: its incident cells and each raw gradient component's terms, as linear cell
+/// offsets from the point's `at` cell.
+struct TranslatedPoint {
+    incident: [isize; 8],
+    n_incident: usize,
+    /// The weight of each incident tensor in the point tensor: every incident cell is open
+    /// ([`Point::tensor_terms`] at a point of the kernel).
+    tensor_weight: f64,
+    terms: [Vec<(isize, f64)>; 3],
+}
+
+/// The point kinds' slots in [`GradientKernel`]: faces by axis, edges by axis, corners.
+fn kind(point: &Point) -> usize {
+    match *point {
+        Point::Face { axis, .. } => axis.index(),
+        Point::Edge { along, .. } => 3 + along.index(),
+        Point::Corner { .. } => 6,
+    }
+}
+
+/// [`Point::statuses`] and [`t_gradient_values`] at the many points of one grid a velocity
+/// update visits. Where a point's `at` cell has its whole 3×3×3 neighbourhood inside the
+/// grid and free of solids — every cell the point's statuses, tensor and gradient read lies
+/// there — the raw gradient's terms are those of any other such point translated (the
+/// solid rules drop or re-weight nothing), so they are taken once per kind of point from
+/// [`raw_gradient_each`] (on a grid with every cell open) and read at each point by linear
+/// index; the statuses are [`Point::statuses_given`] of the incident classes read by index,
+/// and the sum is [`t_gradient_values`]' own. Same terms, same order, same bits. Elsewhere
+/// ([`Self::values`] returns `None`) the caller takes the general functions.
+pub struct GradientKernel {
+    method: Method,
+    n: [usize; 3],
+    /// Per cell: its 3×3×3 neighbourhood is inside the grid and holds no solid cell.
+    open: Vec<bool>,
+    kinds: [Option<TranslatedPoint>; 7],
+}
+
+impl GradientKernel {
+    pub fn new(method: Method, ctx: &OpContext) -> Self {
+        let dims = ctx.dims;
+        let n = dims.n();
+        let (nx, nxy) = (n[0] as isize, (n[0] * n[1]) as isize);
+        let linear = |o: Cell| o[0] as isize + nx * o[1] as isize + nxy * o[2] as isize;
+        let reference: Cell = [1, 1, 1];
+        let all_open = AllOpen(dims.h);
+        let mut kinds: [Option<TranslatedPoint>; 7] = Default::default();
+        let mut points = vec![
+            Point::Face { axis: Axis::X, at: reference },
+            Point::Face { axis: Axis::Y, at: reference },
+            Point::Face { axis: Axis::Z, at: reference },
+        ];
+        if method.uses_edges() {
+            points.extend(Axis::ALL.map(|along| Point::Edge { along, at: reference }));
+        }
+        if method.uses_corners() {
+            points.push(Point::Corner { at: reference });
+        }
+        for point in points {
+            let rel = |c: Cell| {
+                let o = [0, 1, 2].map(|d| c[d] - reference[d]);
+                assert!(o.iter().all(|v| v.abs() <= 1), "gradient kernel: {point:?} reads cell {c:?} outside its 3×3×3");
+                linear(o)
+            };
+            let (cells, n_incident) = point.incident();
+            let mut incident = [0; 8];
+            for (slot, c) in incident.iter_mut().zip(&cells[..n_incident]) {
+                *slot = rel(*c);
+            }
+            let terms = Axis::ALL.map(|d| {
+                let mut list = Vec::new();
+                raw_gradient_each(method, &all_open, &point, d, &mut |c, w| list.push((rel(c), w)));
+                list
+            });
+            let mut tensor_weight = None;
+            point.tensor_terms(&all_open, |_, w| tensor_weight = Some(w));
+            let tensor_weight = tensor_weight.expect("a point has incident cells");
+            kinds[kind(&point)] = Some(TranslatedPoint { incident, n_incident, tensor_weight, terms });
+        }
+        GradientKernel { method, n, open: open_cells(ctx), kinds }
+    }
+
+    /// The linear index of `point`'s `at` cell and its translated kind, if the point is one
+    /// the kernel serves (its `at` cell's 3×3×3 neighbourhood inside and free of solids).
+    #[inline]
+    fn translated(&self, point: &Point) -> Option<(usize, &TranslatedPoint)> {
+        let at = point.at();
+        let [nx, ny, nz] = self.n;
+        if !((at[0] as usize) < nx && (at[1] as usize) < ny && (at[2] as usize) < nz) {
+            return None;
+        }
+        let i = at[0] as usize + nx * (at[1] as usize + ny * at[2] as usize);
+        if !self.open[i] {
+            return None;
+        }
+        self.kinds[kind(point)].as_ref().map(|k| (i, k))
+    }
+
+    /// True when no solid cell lies in the 3×3×3 neighbourhood of `point`'s `at` cell (so
+    /// none of its components is Neumann), as far as the kernel can tell cheaply (false
+    /// near the grid's border).
+    #[inline]
+    pub fn far_from_solids(&self, point: &Point) -> bool {
+        self.translated(point).is_some()
+    }
+
+    /// `point`'s component statuses and the T-gradient on its free components of the cell
+    /// values `p` held in the cells of class `held` (0 elsewhere), bit for bit
+    /// `t_gradient_values(method, ctx, point, comps, free, q)` with `free` from
+    /// [`Point::statuses`] — or `None` where the kernel does not serve the point.
+    #[inline]
+    pub fn values(
+        &self,
+        ctx: &OpContext,
+        point: &Point,
+        comps: &[Axis],
+        held: CellClass,
+        p: &[f64],
+    ) -> Option<([ComponentStatus; 3], [f64; 3])> {
+        let (at, kind) = self.translated(point)?;
+        let classes = &ctx.classes.classes;
+        assert!(classes.len() == self.open.len() && p.len() == classes.len(), "gradient kernel: cell arrays of another grid");
+        let cell = |o: isize| (at as isize + o) as usize;
+        let mut incident = [CellClass::Empty; 8];
+        for (c, o) in incident.iter_mut().zip(&kind.incident[..kind.n_incident]) {
+            *c = classes[cell(*o)];
+        }
+        let statuses = point.statuses_given(&(incident, kind.n_incident));
+        let free = statuses.map(|s| s == ComponentStatus::Free);
+        if !free.iter().any(|f| *f) {
+            return Some((statuses, [0.0; 3]));
+        }
+        let q = |i: usize| if classes[i] == held { p[i] } else { 0.0 };
+        let terms = |d: Axis, f: &mut dyn FnMut(f64, f64)| {
+            for &(o, w) in &kind.terms[d.index()] {
+                let i = cell(o);
+                f(w, q(i))
+            }
+        };
+        let tensors = &ctx.tensors.tensors;
+        let tensor = || {
+            // Point::tensor: every incident cell is open, with the same weight.
+            weighted_tensor_sum(|add| {
+                for o in &kind.incident[..kind.n_incident] {
+                    add(tensors[cell(*o)].matrix(), kind.tensor_weight)
+                }
+            })
+        };
+        Some((statuses, combine(self.method, tensor, comps, free, terms)))
+    }
+}
+
+/// Per cell: true when its 3×3×3 neighbourhood lies inside the grid and holds no solid
+/// cell (the solid cells dilated by one along each axis in turn, and the border layer).
+fn open_cells(ctx: &OpContext) -> Vec<bool> {
+    let [nx, ny, nz] = ctx.dims.n();
+    // `near[i]`: a solid cell within ±1 of cell i along the axes done so far.
+    let mut near: Vec<bool> = ctx.classes.classes.iter().map(|c| *c == CellClass::Solid).collect();
+    let mut before = near.clone();
+    for (stride, len) in [(1, nx), (nx, ny), (nx * ny, nz)] {
+        before.copy_from_slice(&near);
+        // Runs of `len` cells `stride` apart start at the indices with coordinate 0 on the axis.
+        let starts = (0..near.len() / (stride * len)).flat_map(|block| (0..stride).map(move |r| block * stride * len + r));
+        for start in starts {
+            for k in 0..len {
+                let i = start + k * stride;
+                near[i] = before[i] || (k > 0 && before[i - stride]) || (k + 1 < len && before[i + stride]);
+            }
+        }
+    }
+    let mut open = vec![false; near.len()];
+    for z in 1..nz.saturating_sub(1) {
+        for y in 1..ny.saturating_sub(1) {
+            for x in 1..nx.saturating_sub(1) {
+                let i = x + nx * (y + ny * z);
+                open[i] = !near[i];
+            }
+        }
+    }
+    open
 }
 
 /// The plain gradient at a point as three linear forms (for inspection and tests).

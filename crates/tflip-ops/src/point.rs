@@ -131,6 +131,24 @@ impl CellView for BlockView {
     }
 }
 
+/// The sum of [`Point::tensor`]: `terms(add)` calls `add(tensor, weight)` for each term of
+/// [`Point::tensor_terms`] (the gradient kernel gives them by linear index); the identity
+/// if there is none.
+#[inline(always)]
+pub fn weighted_tensor_sum(terms: impl FnOnce(&mut dyn FnMut(&Matrix3<f64>, f64))) -> Matrix3<f64> {
+    let mut t = Matrix3::zeros();
+    let mut any = false;
+    terms(&mut |m, w| {
+        t += m * w;
+        any = true;
+    });
+    if any {
+        t
+    } else {
+        Matrix3::identity()
+    }
+}
+
 /// The four pairs `(upper, lower)` of a corner's incident cells (in [`Point::incident`]'s
 /// order) across the corner along `d`: the corner gradient's differences and its Neumann rule.
 pub fn corner_pairs<T: Copy>(cells: &[T; 8], d: Axis) -> impl Iterator<Item = (T, T)> + '_ {
@@ -193,17 +211,7 @@ impl Point {
     /// the wall, as its pressure ghost is: docs/deviations.md D4); the identity if all are.
     #[inline]
     pub fn tensor(&self, ctx: &impl CellView) -> Matrix3<f64> {
-        let mut t = Matrix3::zeros();
-        let mut any = false;
-        self.tensor_terms(ctx, |c, w| {
-            t += ctx.tensor(c) * w;
-            any = true;
-        });
-        if any {
-            t
-        } else {
-            Matrix3::identity()
-        }
+        weighted_tensor_sum(|add| self.tensor_terms(ctx, |c, w| add(ctx.tensor(c), w)))
     }
     /// The terms of [`Point::tensor`]: each non-solid incident cell with its weight
     /// `1 / (number of them)` (the one definition the adjoint differentiates).
@@ -225,12 +233,17 @@ impl Point {
     /// their count), the incident cells' classes looked up once.
     #[inline]
     pub fn statuses(&self, ctx: &impl CellView) -> [ComponentStatus; 3] {
-        let classes = self.incident_classes(ctx);
+        self.statuses_given(&self.incident_classes(ctx))
+    }
+    /// [`Self::statuses`] from the classes of the incident cells ([`Self::incident`]'s order)
+    /// and their count, looked up by the caller (the gradient kernel reads them by index).
+    #[inline]
+    pub fn statuses_given(&self, classes: &([CellClass; 8], usize)) -> [ComponentStatus; 3] {
         let (comps, n) = self.components();
         // Only the point's own components: the padding repeats one (a face's three entries
         // are its one component), and evaluating it was more than half of `status_of`'s
         // instructions in the point walks.
-        std::array::from_fn(|k| if k < n { self.status_of(comps[k], &classes) } else { ComponentStatus::Inactive })
+        std::array::from_fn(|k| if k < n { self.status_of(comps[k], classes) } else { ComponentStatus::Inactive })
     }
     /// The classes of the incident cells ([`Self::incident`]' order) and their count;
     /// `Empty` past the count (neither fluid nor solid, so the rules below ignore them).

@@ -1,6 +1,6 @@
 //! The projection backends.
 use crate::assembly::{assemble, assemble_cached, MaskCache, TPoissonSystem};
-use crate::boundary::{for_each_point, neumann_to_solid};
+use crate::boundary::{for_each_point, neumann_to_solid_with};
 use crate::stats::{divergence_field, DivergenceStats};
 use serde::Serialize;
 use std::fmt;
@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
-use tflip_ops::gradient::t_gradient_values;
+use tflip_ops::gradient::{t_gradient_values, GradientKernel};
 use tflip_ops::{ComponentStatus, Method, OpContext};
 
 /// Physical parameters of one projection.
@@ -148,21 +148,40 @@ impl StencilProjection {
 
     /// `u ← u − ∇_T q` on every free component, `q` the values of `p_tilde` in the cells of
     /// class `held` (0 elsewhere): the T-gradient of [`t_gradient_values`], each point's
-    /// components together.
+    /// components together ([`GradientKernel::values`] where it serves the point).
     fn subtract_gradient(&self, ctx: &OpContext, held: CellClass, p_tilde: &[f64], vel: &mut StaggeredVelocity) {
+        self.subtract_gradient_with(&GradientKernel::new(self.method, ctx), ctx, held, p_tilde, vel)
+    }
+
+    /// [`Self::subtract_gradient`] with the kernel of `ctx` built by the caller.
+    fn subtract_gradient_with(
+        &self,
+        kernel: &GradientKernel,
+        ctx: &OpContext,
+        held: CellClass,
+        p_tilde: &[f64],
+        vel: &mut StaggeredVelocity,
+    ) {
         let (dims, method) = (ctx.dims, self.method);
+        assert_eq!(p_tilde.len(), dims.num_cells(), "one pressure value per cell");
         let q = |c: tflip_grid::Cell| match dims.try_index(c) {
             Some(i) if ctx.classes.classes[i] == held => p_tilde[i],
             _ => 0.0,
         };
         for_each_point(method.layout(), ctx, vel, |point, comps, u| {
-            let free = point.statuses(ctx).map(|st| st == ComponentStatus::Free);
-            if free.iter().any(|f| *f) {
-                let g = t_gradient_values(method, ctx, &point, comps, free, q);
-                for (k, u) in u.iter_mut().enumerate() {
-                    if free[k] {
-                        *u -= g[k];
+            let (free, g) = match kernel.values(ctx, &point, comps, held, p_tilde) {
+                Some((statuses, g)) => (statuses.map(|st| st == ComponentStatus::Free), g),
+                None => {
+                    let free = point.statuses(ctx).map(|st| st == ComponentStatus::Free);
+                    if !free.iter().any(|f| *f) {
+                        return;
                     }
+                    (free, t_gradient_values(method, ctx, &point, comps, free, q))
+                }
+            };
+            for (k, u) in u.iter_mut().enumerate() {
+                if free[k] {
+                    *u -= g[k];
                 }
             }
         });
@@ -206,7 +225,8 @@ impl StencilProjection {
         let ctx = OpContext::new(classes, tensors);
         let method = self.method;
         let t0 = Instant::now();
-        neumann_to_solid(method, &ctx, vel);
+        let kernel = GradientKernel::new(method, &ctx);
+        neumann_to_solid_with(&kernel, method, &ctx, vel);
         let sys = assemble(&ctx);
         let t1 = Instant::now();
         let d = divergence_field(method, &ctx, vel);
@@ -232,7 +252,7 @@ impl StencilProjection {
         for (u, &c) in sys.unknown_cell.iter().enumerate() {
             p_tilde[c] = x[u];
         }
-        self.apply_gradient(&ctx, &p_tilde, vel);
+        self.subtract_gradient_with(&kernel, &ctx, CellClass::Fluid, &p_tilde, vel);
         let div_after = DivergenceStats::of(&divergence_field(method, &ctx, vel));
         let t3 = Instant::now();
         let scale = s.rho / s.dt;

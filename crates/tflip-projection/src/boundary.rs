@@ -4,12 +4,23 @@
 use rayon::prelude::*;
 use tflip_grid::layout::{velocity_components, velocity_points, Layout, Storage};
 use tflip_grid::{Axis, CellClass, StaggeredVelocity};
+use tflip_ops::gradient::GradientKernel;
 use tflip_ops::{ComponentStatus, Method, OpContext, Point};
 
 /// Set every Neumann component to the solid velocity (0: solids are static, thesis §5). This
 /// is the projection's own boundary rule (the `N` of the explicit operators).
 pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
+    neumann_to_solid_with(&GradientKernel::new(method, ctx), method, ctx, vel)
+}
+
+/// [`neumann_to_solid`] with `ctx`'s gradient kernel built by the caller: it skips the
+/// points with no solid cell near them ([`GradientKernel::far_from_solids`]; none of their
+/// components can be Neumann).
+pub(crate) fn neumann_to_solid_with(kernel: &GradientKernel, method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
     for_each_point(method.layout(), ctx, vel, |point, _, u| {
+        if kernel.far_from_solids(&point) {
+            return;
+        }
         for (u, st) in u.iter_mut().zip(point.statuses(ctx)) {
             if st == ComponentStatus::Neumann {
                 *u = 0.0;
