@@ -178,6 +178,33 @@ fn point_gradient_values_are_the_summed_terms() {
     }
 }
 
+/// A fluid cell's mask before folding reads the solid cells of its block but not which of
+/// the others are fluid and which empty (the mask cache keys it by tensors and solids only,
+/// and folds each row's classes in afterwards): every method, every fluid cell of random
+/// grids, the mask bit for bit the same after the other non-solid cells are re-drawn
+/// between fluid and empty.
+#[test]
+fn unfolded_masks_do_not_read_fluid_or_empty() {
+    for seed in 0..4 {
+        let (classes, field) = random_world(30 + seed);
+        let mut rng = common::Rng::new(40 + seed);
+        let mut redrawn = classes.clone();
+        for c in redrawn.classes.iter_mut().filter(|c| **c != CellClass::Solid) {
+            *c = if rng.uniform() < 0.5 { CellClass::Fluid } else { CellClass::Empty };
+        }
+        let (ctx, ctx2) = (OpContext::new(&classes, &field), OpContext::new(&redrawn, &field));
+        for method in every_method() {
+            for c in classes.dims.cells().filter(|c| classes.get(*c) == CellClass::Fluid) {
+                let mut with_centre = redrawn.clone();
+                with_centre.set(c, CellClass::Fluid);
+                let ctx2 = if redrawn.get(c) == CellClass::Fluid { ctx2 } else { OpContext::new(&with_centre, &field) };
+                let (a, b) = (cell_mask(method, &ctx, c), cell_mask(method, &ctx2, c));
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{method} cell {c:?}");
+            }
+        }
+    }
+}
+
 /// The velocity update's fast path, `GradientKernel`: it serves exactly the points whose
 /// `at` cell has its 3×3×3 neighbourhood inside the grid and free of solid cells, and there
 /// gives `Point::statuses` and `t_gradient_values` on the free components bit for bit — for

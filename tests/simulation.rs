@@ -178,7 +178,7 @@ fn identity_shortcuts_match_the_general_code() {
 fn cached_masks_give_the_assembled_matrix() {
     use tflip::ops::{Method, OpContext};
     use tflip::projection::{assemble_cached, assemble_with, AssemblyOptions, MaskCache};
-    for method in [Method::FaceEdge, Method::FacesOnly, Method::FACE, Method::Isotropic] {
+    for method in [Method::FaceEdge, Method::FacesOnly, Method::FACE, Method::Isotropic, Method::FaceEdgeCorner] {
         let mut sim = build(&scene_text("face-edge", FULL, ANISO));
         let mut cache = MaskCache::new(method);
         let mut rows = 0;
@@ -205,6 +205,43 @@ fn cached_masks_give_the_assembled_matrix() {
             cached.vals.iter().zip(&general.vals).all(|(a, b)| a.to_bits() == b.to_bits()),
             "{method}: a changed field reused stale masks"
         );
+    }
+}
+
+/// The mask cache keys a mask by its block's tensors *and solid cells*: in a uniform
+/// anisotropic field, the fluid cells next to a solid obstacle and the ones away from it
+/// share their tensor blocks, and the cached matrix is still the general one bit for bit
+/// (every method), with the free surface cutting through the obstacle's neighbourhood.
+#[test]
+fn cached_masks_tell_solid_neighbourhoods_apart() {
+    use tflip::grid::{CellClass, CellClasses, GridDims, Tensor, TensorField};
+    use tflip::ops::{Method, OpContext};
+    use tflip::projection::{assemble_cached, assemble_with, AssemblyOptions, MaskCache};
+    let dims = GridDims::new([9, 8, 10], 0.1);
+    let mut classes = CellClasses::filled(dims, CellClass::Fluid);
+    for c in dims.cells().collect::<Vec<_>>() {
+        if c[2] >= 6 {
+            classes.set(c, CellClass::Empty);
+        }
+        if (3..5).contains(&c[0]) && (3..5).contains(&c[1]) && (2..7).contains(&c[2]) {
+            classes.set(c, CellClass::Solid);
+        }
+    }
+    let tensor =
+        Tensor::from_eigen([1.0, 0.3, 0.05], nalgebra::Vector3::new(1.0, 1.0, 0.0).normalize(), nalgebra::Vector3::new(0.0, 0.0, 1.0))
+            .unwrap();
+    let field = TensorField::uniform(dims, tensor);
+    let ctx = OpContext::new(&classes, &field);
+    for method in [Method::FaceEdge, Method::FacesOnly, Method::FACE, Method::Isotropic, Method::FaceEdgeCorner] {
+        let mut cache = MaskCache::new(method);
+        let general = assemble_with(method, &ctx, AssemblyOptions { identity_shortcut: false }).matrix;
+        // The first assembly computes every row's mask; the second reads them all from the cache.
+        for pass in 0..2 {
+            let cached = assemble_cached(method, &ctx, &mut cache).matrix;
+            assert_eq!(cached.col_idx, general.col_idx, "{method} pass {pass}");
+            assert!(cached.vals.iter().zip(&general.vals).all(|(a, b)| a.to_bits() == b.to_bits()), "{method} pass {pass}: values differ");
+        }
+        assert!(cache.len() * 4 < general.nrows, "{method}: {} masks for {} rows", cache.len(), general.nrows);
     }
 }
 

@@ -113,13 +113,18 @@ fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
 
 /// The masks an assembly has computed, for the next assemblies on the same tensor field.
 ///
-/// A cell's folded mask is a function of the method, `h`, and the classes and tensors of its
-/// 3x3x3 block only: [`cell_mask`] of a consistent method runs on a copy of that block
-/// ([`tflip_ops::BlockView`]), the face method reads the six neighbours' tensors, and
-/// [`fold_boundary`] the block's classes. So the mask is stored under the key (id of the
-/// block's tensors, the block's 27 classes) and reused bit for bit wherever the key repeats —
-/// across the cells of a uniform layer in one assembly, and across steps for cells whose
-/// neighbourhood did not change. The block ids are computed once per tensor field; every
+/// A fluid cell's mask before folding ([`cell_mask`]) is a function of the method, `h`, and
+/// the tensors and *solid* cells of its 3x3x3 block only: a consistent method's mask runs on
+/// a copy of that block ([`tflip_ops::BlockView`]) and reads fluid and empty cells alike
+/// (every surface point of a fluid cell has a fluid incident cell, so its status is Free or
+/// Neumann, a property of the solids; empty neighbours keep their weights until folding),
+/// and the face method reads the six neighbours' tensors. So the unfolded mask is stored
+/// under the key (id of the block's tensors, the block's solid cells) and reused bit for bit
+/// wherever the key repeats — across a uniform layer in one assembly, and across steps
+/// however the free surface moves — and each row folds its own block's classes into it
+/// ([`fold_boundary`], which is cheap). `tests/gradients.rs` checks the independence of
+/// fluid and empty cells, `tests/simulation.rs` the matrix over simulated steps. The block
+/// ids are computed once per tensor field; every
 /// assembly compares the field with a copy of its bits and starts afresh if it
 /// differs.
 pub struct MaskCache {
@@ -128,8 +133,15 @@ pub struct MaskCache {
     field: FieldBits,
     /// Per cell: the id of its block's 27 tensors (equal ids, bitwise equal blocks).
     block_id: Vec<u32>,
-    masks: HashMap<(u32, u64), [f64; 27], BuildHasherDefault<KeyHasher>>,
+    /// Unfolded masks by (block id, solid cells of the block).
+    masks: HashMap<MaskKey, [f64; 27], BuildHasherDefault<KeyHasher>>,
 }
+
+/// A cached mask's key: its block's tensor id and [`solid_pattern`].
+type MaskKey = (u32, u32);
+
+/// A row's folded mask, and its unfolded mask under its key if the cache lacked it.
+type FoldedRow = ([f64; 27], Option<(MaskKey, [f64; 27])>);
 
 /// Masks kept at most (about 240 bytes each); the cache starts afresh when full.
 pub const MASK_CACHE_ENTRIES: usize = 1 << 17;
@@ -220,16 +232,9 @@ impl MaskCache {
     }
 }
 
-/// The 27 classes of the block around `c`, 2 bits each (outside the grid: solid).
-fn class_pattern(ctx: &OpContext, c: tflip_grid::Cell) -> u64 {
-    Offset27::all().fold(0u64, |acc, o| {
-        let v = match ctx.classes.get(o.cell(c)) {
-            CellClass::Fluid => 0,
-            CellClass::Empty => 1,
-            CellClass::Solid => 2,
-        };
-        acc | (v << (2 * o.index()))
-    })
+/// The solid cells of the block around `c`, bit [`Offset27::index`] (outside the grid: solid).
+fn solid_pattern(ctx: &OpContext, c: tflip_grid::Cell) -> u32 {
+    Offset27::all().fold(0u32, |acc, o| acc | (((ctx.classes.get(o.cell(c)) == CellClass::Solid) as u32) << o.index()))
 }
 
 /// [`assemble`] reusing the masks in `cache` (and adding the new ones): the same matrix, bit
@@ -242,26 +247,30 @@ pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -
     }
     let dims = ctx.dims;
     let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
-    // One pass: each row's key, and its mask from the cache or computed (flagged new).
+    // One pass: each row's key, its unfolded mask from the cache or computed (the new ones
+    // returned for the cache), and the row's folded mask.
     let stored = &cache.masks;
     let block_id = &cache.block_id;
-    let rows: Vec<((u32, u64), [f64; 27], bool)> = unknown_cell
+    let rows: Vec<FoldedRow> = unknown_cell
         .par_iter()
         .map(|&ci| {
             let c = dims.cell(ci);
-            let key = (block_id[ci], class_pattern(ctx, c));
+            let key = (block_id[ci], solid_pattern(ctx, c));
             match stored.get(&key) {
-                Some(m) => (key, *m, false),
-                None => (key, fold_boundary(&cell_mask(method, ctx, c), ctx, c), true),
+                Some(m) => (fold_boundary(m, ctx, c), None),
+                None => {
+                    let m = cell_mask(method, ctx, c);
+                    (fold_boundary(&m, ctx, c), Some((key, m)))
+                }
             }
         })
         .collect();
     let mut masks = Vec::with_capacity(rows.len());
-    for (key, m, new) in rows {
-        if new {
+    for (folded, new) in rows {
+        if let Some((key, m)) = new {
             cache.masks.insert(key, m);
         }
-        masks.push(m);
+        masks.push(folded);
     }
     build(ctx, unknown_cell, &masks)
 }
