@@ -123,22 +123,26 @@ fn every_method() -> Vec<Method> {
 
 /// Random classes (fluid, empty, solid) and random SPD tensors on a small grid.
 fn random_world(seed: u64) -> (CellClasses, TensorField) {
-    let dims = GridDims::new([5, 4, 6], 0.5);
+    random_world_in([5, 4, 6], seed, |r| {
+        if r < 0.5 {
+            CellClass::Fluid
+        } else if r < 0.75 {
+            CellClass::Solid
+        } else {
+            CellClass::Empty
+        }
+    })
+}
+
+/// Random SPD tensors on a grid of `n` cells (h = 0.5), each cell's class `class(r)` of a
+/// uniform draw `r`.
+fn random_world_in(n: [usize; 3], seed: u64, class: impl Fn(f64) -> CellClass) -> (CellClasses, TensorField) {
+    let dims = GridDims::new(n, 0.5);
     let mut rng = common::Rng::new(seed);
     let mut classes = CellClasses::filled(dims, CellClass::Empty);
     let mut field = TensorField::identity(dims);
     for c in dims.cells().collect::<Vec<_>>() {
-        let r = rng.uniform();
-        classes.set(
-            c,
-            if r < 0.5 {
-                CellClass::Fluid
-            } else if r < 0.75 {
-                CellClass::Solid
-            } else {
-                CellClass::Empty
-            },
-        );
+        classes.set(c, class(rng.uniform()));
         field.set(c, rng.spd(1e-3, 3.0));
     }
     (classes, field)
@@ -215,24 +219,18 @@ fn the_gradient_kernel_is_the_general_update() {
     use tflip::grid::layout::velocity_points;
     use tflip::ops::gradient::{t_gradient_values, GradientKernel};
     for seed in 0..3 {
-        let dims = GridDims::new([9, 8, 10], 0.5);
-        let mut rng = common::Rng::new(100 + seed);
-        let mut classes = CellClasses::filled(dims, CellClass::Empty);
-        let mut field = TensorField::identity(dims);
-        for c in dims.cells().collect::<Vec<_>>() {
-            let r = rng.uniform();
-            classes.set(
-                c,
-                if r < 0.015 {
-                    CellClass::Solid
-                } else if r < 0.6 {
-                    CellClass::Fluid
-                } else {
-                    CellClass::Empty
-                },
-            );
-            field.set(c, rng.spd(1e-3, 3.0));
-        }
+        // A few solid cells scattered through fluid and empty ones.
+        let (classes, field) = random_world_in([9, 8, 10], 100 + seed, |r| {
+            if r < 0.015 {
+                CellClass::Solid
+            } else if r < 0.6 {
+                CellClass::Fluid
+            } else {
+                CellClass::Empty
+            }
+        });
+        let dims = classes.dims;
+        let mut rng = common::Rng::new(200 + seed);
         let ctx = OpContext::new(&classes, &field);
         let p: Vec<f64> = (0..dims.num_cells()).map(|_| rng.uniform() * 4.0 - 2.0).collect();
         let clear = |at: [i64; 3]| {
