@@ -246,7 +246,7 @@ fn the_gradient_kernel_is_the_general_update() {
                     let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
                     for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
                         let point = Point::of_sample(pl.components[0].storage, at);
-                        let got = kernel.values(&ctx, &point, &comps, held, &p);
+                        let got = kernel.values(&point, &comps, held, &p);
                         points += 1;
                         assert_eq!(got.is_some(), clear(at), "{method} {point:?}: served");
                         assert_eq!(kernel.far_from_solids(&point), clear(at), "{method} {point:?}");

@@ -228,8 +228,10 @@ fn kind(point: &Point) -> usize {
 /// [`raw_gradient_each`] (on a grid with every cell open) and read at each point by linear
 /// index; the statuses are [`Point::statuses_given`] of the incident classes read by index,
 /// and the sum is [`t_gradient_values`]' own. Same terms, same order, same bits. Elsewhere
-/// ([`Self::values`] returns `None`) the caller takes the general functions.
-pub struct GradientKernel {
+/// ([`Self::values`] returns `None`) the caller takes the general functions. The kernel
+/// holds the context it was built for, so its flags cannot be read against other classes.
+pub struct GradientKernel<'a> {
+    ctx: OpContext<'a>,
     method: Method,
     n: [usize; 3],
     /// Per cell: its 3×3×3 neighbourhood is inside the grid and holds no solid cell.
@@ -237,8 +239,8 @@ pub struct GradientKernel {
     kinds: [Option<TranslatedPoint>; 7],
 }
 
-impl GradientKernel {
-    pub fn new(method: Method, ctx: &OpContext) -> Self {
+impl<'a> GradientKernel<'a> {
+    pub fn new(method: Method, ctx: &OpContext<'a>) -> Self {
         let dims = ctx.dims;
         let n = dims.n();
         let (nx, nxy) = (n[0] as isize, (n[0] * n[1]) as isize);
@@ -278,7 +280,12 @@ impl GradientKernel {
             let tensor_weight = tensor_weight.expect("a point has incident cells");
             kinds[kind(&point)] = Some(TranslatedPoint { incident, n_incident, tensor_weight, terms });
         }
-        GradientKernel { method, n, open: open_cells(ctx), kinds }
+        GradientKernel { ctx: *ctx, method, n, open: open_cells(ctx), kinds }
+    }
+
+    /// The context the kernel was built for (and reads).
+    pub fn context(&self) -> &OpContext<'a> {
+        &self.ctx
     }
 
     /// The linear index of `point`'s `at` cell and its translated kind, if the point is one
@@ -308,19 +315,14 @@ impl GradientKernel {
     /// `point`'s component statuses and the T-gradient on its free components of the cell
     /// values `p` held in the cells of class `held` (0 elsewhere), bit for bit
     /// `t_gradient_values(method, ctx, point, comps, free, q)` with `free` from
-    /// [`Point::statuses`] — or `None` where the kernel does not serve the point.
+    /// [`Point::statuses`] on the kernel's context — or `None` where the kernel does not
+    /// serve the point.
     #[inline]
-    pub fn values(
-        &self,
-        ctx: &OpContext,
-        point: &Point,
-        comps: &[Axis],
-        held: CellClass,
-        p: &[f64],
-    ) -> Option<([ComponentStatus; 3], [f64; 3])> {
+    pub fn values(&self, point: &Point, comps: &[Axis], held: CellClass, p: &[f64]) -> Option<([ComponentStatus; 3], [f64; 3])> {
         let (at, kind) = self.translated(point)?;
+        let ctx = &self.ctx;
         let classes = &ctx.classes.classes;
-        assert!(classes.len() == self.open.len() && p.len() == classes.len(), "gradient kernel: cell arrays of another grid");
+        assert_eq!(p.len(), classes.len(), "gradient kernel: one value per cell");
         let cell = |o: isize| (at as isize + o) as usize;
         let mut incident = [CellClass::Empty; 8];
         for (c, o) in incident.iter_mut().zip(&kind.incident[..kind.n_incident]) {

@@ -150,18 +150,12 @@ impl StencilProjection {
     /// class `held` (0 elsewhere): the T-gradient of [`t_gradient_values`], each point's
     /// components together ([`GradientKernel::values`] where it serves the point).
     fn subtract_gradient(&self, ctx: &OpContext, held: CellClass, p_tilde: &[f64], vel: &mut StaggeredVelocity) {
-        self.subtract_gradient_with(&GradientKernel::new(self.method, ctx), ctx, held, p_tilde, vel)
+        self.subtract_gradient_with(&GradientKernel::new(self.method, ctx), held, p_tilde, vel)
     }
 
-    /// [`Self::subtract_gradient`] with the kernel of `ctx` built by the caller.
-    fn subtract_gradient_with(
-        &self,
-        kernel: &GradientKernel,
-        ctx: &OpContext,
-        held: CellClass,
-        p_tilde: &[f64],
-        vel: &mut StaggeredVelocity,
-    ) {
+    /// [`Self::subtract_gradient`] on the context of `kernel`, built by the caller.
+    fn subtract_gradient_with(&self, kernel: &GradientKernel, held: CellClass, p_tilde: &[f64], vel: &mut StaggeredVelocity) {
+        let ctx = kernel.context();
         let (dims, method) = (ctx.dims, self.method);
         assert_eq!(p_tilde.len(), dims.num_cells(), "one pressure value per cell");
         let q = |c: tflip_grid::Cell| match dims.try_index(c) {
@@ -169,7 +163,7 @@ impl StencilProjection {
             _ => 0.0,
         };
         for_each_point(method.layout(), ctx, vel, |point, comps, u| {
-            let (free, g) = match kernel.values(ctx, &point, comps, held, p_tilde) {
+            let (free, g) = match kernel.values(&point, comps, held, p_tilde) {
                 Some((statuses, g)) => (statuses.map(|st| st == ComponentStatus::Free), g),
                 None => {
                     let free = point.statuses(ctx).map(|st| st == ComponentStatus::Free);
@@ -226,7 +220,7 @@ impl StencilProjection {
         let method = self.method;
         let t0 = Instant::now();
         let kernel = GradientKernel::new(method, &ctx);
-        neumann_to_solid_with(&kernel, method, &ctx, vel);
+        neumann_to_solid_with(&kernel, method, vel);
         let sys = assemble(&ctx);
         let t1 = Instant::now();
         let d = divergence_field(method, &ctx, vel);
@@ -252,7 +246,7 @@ impl StencilProjection {
         for (u, &c) in sys.unknown_cell.iter().enumerate() {
             p_tilde[c] = x[u];
         }
-        self.subtract_gradient_with(&kernel, &ctx, CellClass::Fluid, &p_tilde, vel);
+        self.subtract_gradient_with(&kernel, CellClass::Fluid, &p_tilde, vel);
         let div_after = DivergenceStats::of(&divergence_field(method, &ctx, vel));
         let t3 = Instant::now();
         let scale = s.rho / s.dt;

@@ -10,13 +10,14 @@ use tflip_ops::{ComponentStatus, Method, OpContext, Point};
 /// Set every Neumann component to the solid velocity (0: solids are static, thesis §5). This
 /// is the projection's own boundary rule (the `N` of the explicit operators).
 pub fn neumann_to_solid(method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
-    neumann_to_solid_with(&GradientKernel::new(method, ctx), method, ctx, vel)
+    neumann_to_solid_with(&GradientKernel::new(method, ctx), method, vel)
 }
 
-/// [`neumann_to_solid`] with `ctx`'s gradient kernel built by the caller: it skips the
+/// [`neumann_to_solid`] on the context of `kernel`, built by the caller: it skips the
 /// points with no solid cell near them ([`GradientKernel::far_from_solids`]; none of their
 /// components can be Neumann).
-pub(crate) fn neumann_to_solid_with(kernel: &GradientKernel, method: Method, ctx: &OpContext, vel: &mut StaggeredVelocity) {
+pub(crate) fn neumann_to_solid_with(kernel: &GradientKernel, method: Method, vel: &mut StaggeredVelocity) {
+    let ctx = kernel.context();
     for_each_point(method.layout(), ctx, vel, |point, _, u| {
         if kernel.far_from_solids(&point) {
             return;
