@@ -233,7 +233,6 @@ fn kind(point: &Point) -> usize {
 pub struct GradientKernel<'a> {
     ctx: OpContext<'a>,
     method: Method,
-    n: [usize; 3],
     /// Per cell: its 3×3×3 neighbourhood is inside the grid and holds no solid cell.
     open: Vec<bool>,
     kinds: [Option<TranslatedPoint>; 7],
@@ -280,7 +279,7 @@ impl<'a> GradientKernel<'a> {
             let tensor_weight = tensor_weight.expect("a point has incident cells");
             kinds[kind(&point)] = Some(TranslatedPoint { incident, n_incident, tensor_weight, terms });
         }
-        GradientKernel { ctx: *ctx, method, n, open: open_cells(ctx), kinds }
+        GradientKernel { ctx: *ctx, method, open: open_cells(ctx), kinds }
     }
 
     /// The context the kernel was built for (and reads).
@@ -292,12 +291,7 @@ impl<'a> GradientKernel<'a> {
     /// the kernel serves (its `at` cell's 3×3×3 neighbourhood inside and free of solids).
     #[inline]
     fn translated(&self, point: &Point) -> Option<(usize, &TranslatedPoint)> {
-        let at = point.at();
-        let [nx, ny, nz] = self.n;
-        if !((at[0] as usize) < nx && (at[1] as usize) < ny && (at[2] as usize) < nz) {
-            return None;
-        }
-        let i = at[0] as usize + nx * (at[1] as usize + ny * at[2] as usize);
+        let i = self.ctx.dims.try_index(point.at())?;
         if !self.open[i] {
             return None;
         }
