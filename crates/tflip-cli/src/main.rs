@@ -9,6 +9,7 @@ mod export_cmd;
 mod fields;
 mod harness_cmd;
 mod mask_cmd;
+mod memory;
 mod render_cmd;
 mod run_cmd;
 
@@ -57,6 +58,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = memory::keep_freed_memory() {
+        eprintln!("tflip: error: {e}");
+        return ExitCode::FAILURE;
+    }
     // The command runs on a worker of the pool (the pool's size is rayon's default: the
     // RAYON_NUM_THREADS variable, else the cores), so the serial parts between parallel
     // loops do not compete for a core with the workers going idle.

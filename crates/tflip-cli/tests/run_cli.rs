@@ -76,3 +76,33 @@ fn run_refuses_runaway_and_escaping_scenes_before_running() {
     assert!(!std::path::Path::new("../escaped").exists() && !std::path::Path::new("../../escaped").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `TFLIP_MALLOC` (src/memory.rs) changes where freed memory goes, never a result: a run
+/// with glibc's defaults and one with the kept memory write the same metrics, timings
+/// aside; a value it does not know stops the command with the variable named.
+#[test]
+fn the_malloc_setting_changes_no_result() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/scenes/pool_small.toml");
+    let metrics = |mode: &str| {
+        let dir = std::env::temp_dir().join(format!("tflip-malloc-{mode}-{}", std::process::id()));
+        let out = Command::new(env!("CARGO_BIN_EXE_tflip"))
+            .args(["run", scene, "--frames", "2", "--no-vtk", "--out", dir.to_str().unwrap()])
+            .env("TFLIP_MALLOC", mode)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "TFLIP_MALLOC={mode}: {}", String::from_utf8_lossy(&out.stderr));
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let keep: Vec<usize> = (0..header.len()).filter(|&k| !header[k].starts_with("t_")).collect();
+        assert!(keep.len() > 10 && keep.len() < header.len(), "{header:?}");
+        lines.map(|l| keep.iter().map(|&k| l.split(',').nth(k).unwrap().to_string()).collect::<Vec<_>>()).collect::<Vec<_>>()
+    };
+    let (default, kept) = (metrics("default"), metrics("keep"));
+    assert!(default.len() > 2);
+    assert_eq!(default, kept);
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip")).args(["mask", "--method", "face"]).env("TFLIP_MALLOC", "huge").output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("TFLIP_MALLOC=huge"), "{err}");
+}
