@@ -373,10 +373,10 @@ fn classify_from_bins_equals_classify() {
     assert!(fluid > 20 && outside > 20, "the test must see fluid cells ({fluid}) and particles outside ({outside})");
 }
 
-/// P2G runs blocks of two cell planes, and splits a block's lattices between threads when
-/// that block holds most of a pass's particles. Particles spread over the grid (no split)
-/// and a flat layer in the bottom two planes (one block: split on 2 and 3 threads, not on
-/// 1) must give the same bits for any thread count.
+/// P2G runs blocks of two cell planes, and splits a block's sample rows between threads when
+/// that block holds more than its share of a pass's particles. Particles spread over the
+/// grid (no split) and a flat layer in the bottom two planes (one block: 2, 3 and 5 row parts
+/// on 2, 3 and 5 threads, none on 1) must give the same bits for any thread count.
 #[test]
 fn p2g_and_g2p_give_the_same_bits_for_1_2_and_3_threads() {
     let dims = GridDims::new([12, 10, 11], 0.3);
@@ -399,6 +399,7 @@ fn p2g_and_g2p_give_the_same_bits_for_1_2_and_3_threads() {
         let one = run(1);
         assert_eq!(one, run(2), "flat = {flat}");
         assert_eq!(one, run(3), "flat = {flat}");
+        assert_eq!(one, run(5), "flat = {flat}");
     }
 }
 

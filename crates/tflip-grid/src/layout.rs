@@ -347,6 +347,20 @@ impl PointStencil {
     pub fn block(&self, l: &Lattice) -> Block {
         Block::of(self.on(l), l.shape[0], l.plane())
     }
+    /// [`Self::block`] with weight 0 on the samples whose y index lies outside `rows`: the
+    /// same samples, and the same weights on those inside (P2G splits a block of particles
+    /// between threads by the sample rows each one writes).
+    #[inline(always)]
+    pub fn block_in_rows(&self, l: &Lattice, rows: &std::ops::Range<usize>) -> Block {
+        let [ax, ay, az] = self.on(l);
+        let mut ay = *ay;
+        for k in 0..2 {
+            if !rows.contains(&ay.idx[k]) {
+                ay.w[k] = 0.0;
+            }
+        }
+        Block::of([ax, &ay, az], l.shape[0], l.plane())
+    }
     /// [`Self::for_each`] with the lattice's offsets known at compile time (see
     /// [`Self::interpolate_on`]).
     #[inline(always)]

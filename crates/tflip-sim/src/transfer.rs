@@ -21,11 +21,13 @@
 //! they write are accumulated and divided out (every other sample gets no contribution, so
 //! it is 0 as before). The even
 //! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
-//! sorted order. A block holding most of a pass's particles (a flat fluid on the floor) has
-//! its lattices split between threads, each group accumulating the same particles in the
-//! same order on its own lattices. Each sample therefore receives its contributions in an
-//! order fixed by the particle order alone — the same bits for any thread count, and no
-//! atomics.
+//! sorted order. A block holding more than its share of a pass's particles (a flat fluid on
+//! the floor) is split by sample rows between threads: the part owning rows `y0..y1` walks
+//! the block's particles of cell rows `y0 − 1 ..= y1`, in sorted order, and writes only its
+//! own rows. Each sample therefore receives its contributions in an order fixed by the
+//! particle order alone — the same bits for any thread count, and no atomics. (The split
+//! replaced one by lattices, which recomputed every particle's stencil per group: pool P2G
+//! 17.9 / 16.8 → 16.1 / 15.1 ms, face + edge 5.3 scene 2.67 → 2.51 ms.)
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
 use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
@@ -69,21 +71,49 @@ fn split_planes<'a, T>(mut v: &'a mut [T], plane: usize, ranges: &[(usize, usize
 /// Accumulator of one sample: weight sum, then the weighted sums of up to two components.
 type Acc = [f64; 3];
 
+/// One job's accumulator planes for one block: written by the block's row parts at once
+/// (each part writes only its own sample rows), so it is a pointer and a length, never a
+/// `&mut` slice two tasks could hold.
+#[derive(Clone, Copy)]
+struct Slab {
+    ptr: *mut Acc,
+    len: usize,
+}
+
+// SAFETY: a slab is shared only by the row parts of one block, which write disjoint samples
+// (see `particles_to_grid`); slabs of different blocks of one pass are disjoint plane ranges.
+unsafe impl Send for Slab {}
+unsafe impl Sync for Slab {}
+
 /// Add one particle's weights on `lattice` to its samples in `a` (sample `idx` at
 /// `a[idx − off]`): the weight sum, then the weighted components `c` (one or two), in the
-/// block's visit order, samples of weight 0 skipped.
+/// block's visit order, samples of weight 0 skipped. With `CLIP`, only the samples whose y
+/// index lies in `rows` are written (the others get weight 0, so are skipped).
+///
+/// # Safety
+/// No other thread reads or writes the samples this call writes while it runs (the slab's
+/// memory stays allocated).
 #[inline(always)]
-fn accumulate<const N: usize>(st: &PointStencil, lattice: &Lattice, a: &mut [Acc], off: usize, c: [f64; N]) {
-    let b = st.block(lattice);
+unsafe fn accumulate<const N: usize, const CLIP: bool>(
+    st: &PointStencil,
+    lattice: &Lattice,
+    a: Slab,
+    off: usize,
+    c: [f64; N],
+    rows: &std::ops::Range<usize>,
+) {
+    let b = if CLIP { st.block_in_rows(lattice, rows) } else { st.block(lattice) };
     // One bounds check for the 8 samples (this is P2G's innermost loop): every index below is
     // in `b.first() ..= b.last()`.
     let first = b.first();
-    let a = &mut a[first - off..=b.last() - off];
+    assert!(first >= off && b.last() - off < a.len, "P2G: a block outside its slab");
+    let base = unsafe { a.ptr.add(first - off) };
     b.for_each(|idx, w| {
         if w != 0.0 {
             // SAFETY: `idx ∈ first ..= b.last()` (a block's samples, see `Block`), so
-            // `idx − first` is below the slice's length `b.last() − first + 1`.
-            let s = unsafe { a.get_unchecked_mut(idx - first) };
+            // `idx − off` is below the slab's length (asserted above); the caller guarantees
+            // no other thread touches this sample.
+            let s = unsafe { &mut *base.add(idx - first) };
             s[0] += w;
             for k in 0..N {
                 s[1 + k] += w * c[k];
@@ -118,10 +148,13 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             vec![[0.0; 3]; (hi - lo) * j.lattice.plane()]
         })
         .collect();
+    let threads = rayon::current_num_threads();
+    let grid = StencilGrid::new(dims);
+    let plane_cells = nx * ny;
     for parity in 0..2 {
         let ids: Vec<usize> = (first_block..=last_block).filter(|b| b % 2 == parity).collect();
         // Per block, its plane range of every job's accumulator.
-        let mut slabs: Vec<Vec<&mut [Acc]>> = ids.iter().map(|_| Vec::with_capacity(jobs.len())).collect();
+        let mut slabs: Vec<Vec<Slab>> = ids.iter().map(|_| Vec::with_capacity(jobs.len())).collect();
         for (job, a) in jobs.iter().zip(acc.iter_mut()) {
             let planes = job.lattice.shape[2];
             // Relative to the accumulator's first plane.
@@ -134,58 +167,74 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                 })
                 .collect();
             for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, job.lattice.plane(), &ranges)) {
-                slab.push(chunk);
+                slab.push(Slab { ptr: chunk.as_mut_ptr(), len: chunk.len() });
             }
         }
-        // Tasks: a block's lattices in `groups` groups, each accumulating the block's particles
-        // on its own lattices (recomputing their stencils), so that a block holding most of
-        // the pass's particles (a flat fluid on the floor fills one) shares the threads. A
-        // sample's contributions still come in the block's particle order: the bits do not
-        // depend on the grouping.
-        let counts: Vec<usize> = ids.iter().map(|&b| block_particles(b).len()).collect();
-        let (largest, total) = (counts.iter().copied().max().unwrap_or(0), counts.iter().sum::<usize>());
-        let threads = rayon::current_num_threads();
-        // A split costs every particle one stencil per group (≈ 1.3× the work, measured on
-        // the pool scene's balanced blocks), so `groups` is threads × the largest block's
-        // share of the pass's particles, rounded: on 2 threads a block with more than 3/4 of
-        // them is split, balanced blocks are not.
-        let groups = if total == 0 { 1 } else { ((2 * threads * largest + total) / (2 * total)).clamp(1, jobs.len()) };
-        let per = jobs.len().div_ceil(groups);
-        let tasks: Vec<(usize, usize, Vec<&mut [Acc]>)> = ids
-            .iter()
-            .zip(slabs)
-            .flat_map(|(&b, mut slab)| {
-                let mut out = Vec::with_capacity(groups);
-                let mut first = 0;
-                while !slab.is_empty() {
-                    let rest = slab.split_off(per.min(slab.len()));
-                    out.push((b, first, slab));
-                    first += per;
-                    slab = rest;
+        // Tasks: a block's sample rows in `parts` ranges, so that a block holding most of the
+        // pass's particles (a flat fluid on the floor fills one) shares the threads. A part
+        // owning sample rows `y0..y1` walks the block's particles in cell rows
+        // `y0 − 1 ..= y1` (a particle in cell row j touches sample rows j − 1 ..= j + 1 on
+        // every lattice), in sorted order, and writes only its own rows: every sample still
+        // receives its contributions from the block's particles in sorted order, so the
+        // bits do not depend on the parts.
+        let total: usize = ids.iter().map(|&b| block_particles(b).len()).sum();
+        let mut tasks: Vec<(usize, std::ops::Range<usize>, bool, usize)> = Vec::new();
+        for (k, &b) in ids.iter().enumerate() {
+            let count = block_particles(b).len();
+            // Parts: threads × the block's share of the pass's particles, rounded; on 2
+            // threads a block with more than 3/4 of them is split, balanced blocks are not.
+            let parts = if total == 0 { 1 } else { ((2 * threads * count + total) / (2 * total)).clamp(1, ny) };
+            if parts == 1 {
+                tasks.push((b, 0..usize::MAX, false, k));
+                continue;
+            }
+            // Row bounds at equal shares of the block's particles (both planes together).
+            let planes = 2 * b..(2 * b + 2).min(nz);
+            let below = |y: usize| planes.clone().map(|z| bins.range(z * plane_cells, z * plane_cells + y * nx).len()).sum::<usize>();
+            let mut bounds = vec![0];
+            for part in 1..parts {
+                let want = part * count / parts;
+                let y = (1..ny).find(|&y| below(y) >= want).unwrap_or(ny);
+                if y > *bounds.last().unwrap() && y < ny {
+                    bounds.push(y);
                 }
-                out
-            })
-            .collect();
-        let grid = StencilGrid::new(dims);
-        tasks.into_par_iter().for_each(|(b, first, mut slab)| {
+            }
+            for (i, &y0) in bounds.iter().enumerate() {
+                let y1 = bounds.get(i + 1).copied().unwrap_or(usize::MAX);
+                tasks.push((b, y0..y1, true, k));
+            }
+        }
+        let slabs = &slabs;
+        tasks.into_par_iter().for_each(|(b, rows, clip, k)| {
             // The task's jobs as the particle loop reads them: plain values (lattice, first
             // sample of the slab, the velocity components summed), no lookups per particle.
-            let kernels: Vec<(Lattice, usize, [usize; 2], bool)> = jobs[first..first + slab.len()]
+            let kernels: Vec<(Lattice, usize, [usize; 2], bool, Slab)> = jobs
                 .iter()
-                .map(|j| {
+                .zip(&slabs[k])
+                .map(|(j, &slab)| {
                     let c = [j.comps[0].0.index(), j.comps.get(1).map_or(0, |c| c.0.index())];
-                    (j.lattice, block_planes(b, j.lattice.shape[2]).0 * j.lattice.plane(), c, j.comps.len() == 2)
+                    (j.lattice, block_planes(b, j.lattice.shape[2]).0 * j.lattice.plane(), c, j.comps.len() == 2, slab)
                 })
                 .collect();
-            for i in block_particles(b) {
+            // The particles of cell rows `rows.start − 1 ..= rows.end` of each of the block's
+            // planes, in order (all of them for an unsplit block).
+            let (c0, c1) = (rows.start.saturating_sub(1), rows.end.saturating_add(1).min(ny));
+            let ranges = (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx));
+            for i in ranges.flatten() {
                 let st = grid.at(p.x[i]);
                 let v = p.v[i];
-                for ((lattice, off, c, two), a) in kernels.iter().zip(slab.iter_mut()) {
-                    // A face lattice's job has one component: its third sum is never read.
-                    if *two {
-                        accumulate(&st, lattice, a, *off, [v[c[0]], v[c[1]]]);
-                    } else {
-                        accumulate(&st, lattice, a, *off, [v[c[0]]]);
+                for &(lattice, off, c, two, slab) in &kernels {
+                    // SAFETY: this task writes the samples of its block's slabs in its rows
+                    // only (`clip`; an unsplit block's one task writes all of them): no
+                    // other task of the pass touches them.
+                    unsafe {
+                        // A face lattice's job has one component: its third sum is never read.
+                        match (two, clip) {
+                            (true, true) => accumulate::<2, true>(&st, &lattice, slab, off, [v[c[0]], v[c[1]]], &rows),
+                            (true, false) => accumulate::<2, false>(&st, &lattice, slab, off, [v[c[0]], v[c[1]]], &rows),
+                            (false, true) => accumulate::<1, true>(&st, &lattice, slab, off, [v[c[0]]], &rows),
+                            (false, false) => accumulate::<1, false>(&st, &lattice, slab, off, [v[c[0]]], &rows),
+                        }
                     }
                 }
             }
