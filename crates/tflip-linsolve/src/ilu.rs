@@ -94,19 +94,47 @@ impl Ilu0 {
         // fields are private and never changed). The solves are serial and this is their
         // innermost loop.
         let at = |x: &[f64], c: u32| unsafe { *x.get_unchecked(c as usize) };
+        // The solves are one dependency chain through the neighbour in x (row i needs row
+        // i − 1 forward, i + 1 backward). That neighbour's value is the one the loop just
+        // computed, so it is taken from a register (`prev`) instead of reloaded from the
+        // store just made (a store-to-load forward on the chain; the dam's BiCGSTAB+MILU(0)
+        // solve went from 8.3 to 7.6 ms per step). The same products and subtractions in the
+        // same order: the same bits.
+        let mut prev = 0.0;
         for i in 0..self.n {
             let mut s = x[i];
-            for &(c, v) in &self.entries[self.row_ptr[i] as usize..self.upper_start[i] as usize] {
+            let lower = &self.entries[self.row_ptr[i] as usize..self.upper_start[i] as usize];
+            // Columns increase along the row: row i − 1, when stored, is the last entry.
+            let (rest, last) = match lower.split_last() {
+                Some((&(c, v), rest)) if i > 0 && c as usize == i - 1 => (rest, Some(v)),
+                _ => (lower, None),
+            };
+            for &(c, v) in rest {
                 s -= v as f64 * at(x, c);
             }
+            if let Some(v) = last {
+                s -= v as f64 * prev;
+            }
             x[i] = s;
+            prev = s;
         }
         for i in (0..self.n).rev() {
             let mut s = x[i];
-            for &(c, v) in &self.entries[self.upper_start[i] as usize..self.row_ptr[i + 1] as usize] {
+            let upper = &self.entries[self.upper_start[i] as usize..self.row_ptr[i + 1] as usize];
+            // Row i + 1, when stored, is the first entry.
+            let rest = match upper.split_first() {
+                Some((&(c, v), rest)) if c as usize == i + 1 => {
+                    s -= v as f64 * prev;
+                    rest
+                }
+                _ => upper,
+            };
+            for &(c, v) in rest {
                 s -= v as f64 * at(x, c);
             }
-            x[i] = s * self.inv_diag[i];
+            s *= self.inv_diag[i];
+            x[i] = s;
+            prev = s;
         }
     }
 }
@@ -281,6 +309,50 @@ mod tests {
         let n = lu.nrows;
         let u1: Vec<f64> = (0..n).map(|i| lu.vals[diag[i]..lu.row_ptr[i + 1]].iter().sum()).collect();
         (0..n).map(|i| u1[i] + (lu.row_ptr[i]..diag[i]).map(|p| lu.vals[p] * u1[lu.col_idx[p]]).sum::<f64>()).collect()
+    }
+
+    /// `apply` is the forward solve with the unit lower factor, then the backward solve with
+    /// the upper one, as textbook loops over the stored factors (each row's entries in column
+    /// order, every value read from `x`): the same bits, on rows that store their i ± 1
+    /// neighbour and rows that do not (the fast path takes that neighbour from a register).
+    #[test]
+    fn apply_is_the_two_triangular_solves() {
+        // The 7-point Laplacian with every third x-coupling cut (both ways): rows without
+        // their i − 1 or i + 1 entry between rows that have them.
+        let full = poisson(5);
+        let rows: Vec<Vec<(usize, f64)>> = (0..full.nrows)
+            .map(|i| {
+                let (c, v) = full.row(i);
+                let cut = |j: usize| (i.max(j) % 3 == 0) && i.abs_diff(j) == 1;
+                c.iter().zip(v).filter(|(j, _)| !cut(**j)).map(|(j, x)| (*j, *x)).collect()
+            })
+            .collect();
+        let a = CsrMatrix::from_rows(full.ncols, rows);
+        let n = a.nrows;
+        let has = |i: usize, j: usize| a.row(i).0.contains(&j);
+        assert!((1..n).any(|i| has(i, i - 1)) && (1..n).any(|i| !has(i, i - 1)));
+        for tau in [0.0, MILU_TAU] {
+            let (lu, diag) = eliminate(&a, tau).unwrap();
+            let m = Ilu0::compact(&a, (lu.clone(), diag.clone())).unwrap();
+            let b: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
+            let mut want = b.clone();
+            // The factors as stored: off-diagonal values in f32, inverse pivots in f64.
+            let stored = |p: usize| lu.vals[p] as f32 as f64;
+            for i in 0..n {
+                for p in lu.row_ptr[i]..diag[i] {
+                    want[i] -= stored(p) * want[lu.col_idx[p]];
+                }
+            }
+            for i in (0..n).rev() {
+                for p in diag[i] + 1..lu.row_ptr[i + 1] {
+                    want[i] -= stored(p) * want[lu.col_idx[p]];
+                }
+                want[i] *= 1.0 / lu.vals[diag[i]];
+            }
+            let mut got = b.clone();
+            m.apply(&mut got);
+            assert!(got.iter().zip(&want).all(|(g, w)| g.to_bits() == w.to_bits()), "τ = {tau}");
+        }
     }
 
     /// MILU(0)'s defining property: with all the dropped fill moved to the pivot (τ = 1),
