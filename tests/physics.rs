@@ -348,10 +348,13 @@ surface_condition = true
 }
 
 /// **Finding** (docs/deviations.md S13): the period comes out longer than linear theory by
-/// 12 % (face + edge) and 20 % (isotropic) at 32 cells per wavelength, 9.8 % and 9.5 % at 64 —
-/// not the few per cent a second-order free surface gives; p = 0 sits at the empty cell's
-/// centre and a cell is fluid if it holds a particle, a first-order surface. The test pins the
-/// sign, the size and, for the isotropic method, that refining reduces it.
+/// 13 % (face + edge) and 21 % (isotropic) at 32 cells per wavelength, 14 % (isotropic) at 64
+/// (be87c54) — not the few per cent a second-order free surface gives; p = 0 sits at the
+/// empty cell's centre and a cell is fluid if it holds a particle, a first-order surface. The
+/// test pins the sign, the size and, for the isotropic method, that refining reduces it. The
+/// measured period moves by several points under round-off-level changes (S13: a dot
+/// product summed in four lanes gave 13 % and 14 % isotropic), so the refinement check is
+/// weaker evidence than its margin suggests.
 #[test]
 fn the_sloshing_period_against_linear_wave_theory() {
     let mut errs = Vec::new();
