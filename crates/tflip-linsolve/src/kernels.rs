@@ -8,18 +8,46 @@ pub const CHUNK: usize = 4096;
 /// more than the work. The chunking is the same either way, so the bits are too.
 pub const SERIAL_MAX: usize = 1 << 15;
 
+/// A sum in the order given, from −0.0 (what `Iterator::sum` does for f64, pinned here so
+/// that [`dot`] and [`dot2`] share one definition of the order).
+#[inline(always)]
+fn sum_in_order(v: impl Iterator<Item = f64>) -> f64 {
+    v.fold(-0.0, |s, x| s + x)
+}
+
 fn chunk_dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| p * q).sum()
+    sum_in_order(a.iter().zip(b).map(|(p, q)| p * q))
 }
 
 /// `Σ x_i y_i`, summed per fixed chunk (in parallel for long vectors) and then in chunk order.
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     debug_assert_eq!(x.len(), y.len());
     if x.len() <= SERIAL_MAX {
-        return x.chunks(CHUNK).zip(y.chunks(CHUNK)).map(|(a, b)| chunk_dot(a, b)).collect::<Vec<f64>>().iter().sum();
+        return sum_in_order(x.chunks(CHUNK).zip(y.chunks(CHUNK)).map(|(a, b)| chunk_dot(a, b)));
     }
     let partial: Vec<f64> = x.par_chunks(CHUNK).zip(y.par_chunks(CHUNK)).map(|(a, b)| chunk_dot(a, b)).collect();
-    partial.iter().sum()
+    sum_in_order(partial.into_iter())
+}
+
+/// `(Σ x_i a_i, Σ x_i b_i)` in one pass, each summed exactly as [`dot`] sums it (the same
+/// bits as the two calls): a sum is a chain of dependent additions, and the two chains run
+/// side by side instead of one after the other.
+pub fn dot2(x: &[f64], a: &[f64], b: &[f64]) -> (f64, f64) {
+    debug_assert!(x.len() == a.len() && x.len() == b.len());
+    let chunk = |x: &[f64], a: &[f64], b: &[f64]| {
+        let (mut sa, mut sb) = (-0.0, -0.0);
+        for ((xi, ai), bi) in x.iter().zip(a).zip(b) {
+            sa += xi * ai;
+            sb += xi * bi;
+        }
+        (sa, sb)
+    };
+    let partial: Vec<(f64, f64)> = if x.len() <= SERIAL_MAX {
+        x.chunks(CHUNK).zip(a.chunks(CHUNK).zip(b.chunks(CHUNK))).map(|(x, (a, b))| chunk(x, a, b)).collect()
+    } else {
+        x.par_chunks(CHUNK).zip(a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK))).map(|(x, (a, b))| chunk(x, a, b)).collect()
+    };
+    (sum_in_order(partial.iter().map(|p| p.0)), sum_in_order(partial.iter().map(|p| p.1)))
 }
 
 pub fn norm2(x: &[f64]) -> f64 {
@@ -68,4 +96,33 @@ pub fn zip3(out: &mut [f64], a: &[f64], b: &[f64], f: impl Fn(f64, f64, f64) -> 
             o[i] = f(o[i], a[i], b[i]);
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `dot2` is the two dots, bit for bit, on the serial path and the parallel one, with a
+    /// last chunk shorter than the others.
+    #[test]
+    fn dot2_is_the_two_dots() {
+        let mut state = 0x2545f4914f6cdd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % 20001) as f64 / 1e4 - 1.0
+        };
+        for n in [0, 1, 4095, 4097, SERIAL_MAX, SERIAL_MAX + 12_345] {
+            let (x, a, b): (Vec<f64>, Vec<f64>, Vec<f64>) =
+                (0..n).map(|_| (next(), next(), next())).fold((Vec::new(), Vec::new(), Vec::new()), |(mut x, mut a, mut b), (p, q, r)| {
+                    x.push(p);
+                    a.push(q);
+                    b.push(r * 1e-3);
+                    (x, a, b)
+                });
+            let (da, db) = dot2(&x, &a, &b);
+            assert_eq!((da.to_bits(), db.to_bits()), (dot(&x, &a).to_bits(), dot(&x, &b).to_bits()), "n = {n}");
+        }
+    }
 }

@@ -3,7 +3,7 @@ use crate::amg::Amg;
 use crate::csr::{CsrMatrix, Operator};
 use crate::error::{SolveError, SolveInfo};
 use crate::ilu::{Ic0, Ilu0};
-use crate::kernels::{all_finite, axpy, dot, norm2, zip3};
+use crate::kernels::{all_finite, axpy, dot, dot2, norm2, zip3};
 use crate::{check_inputs, initial_residual};
 use crate::{LinearSolver, SolverKind, SolverParams};
 
@@ -73,10 +73,13 @@ impl Bicgstab {
             let (mut rho, mut alpha, mut omega) = (1.0f64, 1.0f64, 1.0f64);
             p.iter_mut().for_each(|e| *e = 0.0);
             v.iter_mut().for_each(|e| *e = 0.0);
-            let mut rel = norm2(&r) / nb;
+            // ‖r‖² and (r̂, r) of the current r in one pass ([`dot2`]: the bits of the two
+            // dots); the second is the next iteration's ρ.
+            let (rr, mut rho_next) = dot2(&r, &r, &r_hat);
+            let mut rel = rr.sqrt() / nb;
             while rel > tol && it < self.params.max_iters {
                 it += 1;
-                let rho_new = dot(&r_hat, &r);
+                let rho_new = rho_next;
                 if rho_new == 0.0 {
                     return Err(SolveError::Breakdown { iteration: it, reason: "rho = (r̂, r) = 0" });
                 }
@@ -99,17 +102,19 @@ impl Bicgstab {
                 }
                 m.apply(&s, &mut z);
                 op.mul_vec(&z, &mut t);
-                let tt = dot(&t, &t);
+                let (tt, ts) = dot2(&t, &t, &s);
                 if tt == 0.0 {
                     return Err(SolveError::Breakdown { iteration: it, reason: "(t, t) = 0" });
                 }
-                omega = dot(&t, &s) / tt;
+                omega = ts / tt;
                 if omega == 0.0 {
                     return Err(SolveError::Breakdown { iteration: it, reason: "omega = 0" });
                 }
                 axpy(omega, &z, x);
                 zip3(&mut r, &s, &t, |_, s, t| s - omega * t);
-                rel = norm2(&r) / nb;
+                let rr;
+                (rr, rho_next) = dot2(&r, &r, &r_hat);
+                rel = rr.sqrt() / nb;
                 if !rel.is_finite() {
                     return Err(SolveError::NonFinite { iteration: it });
                 }
