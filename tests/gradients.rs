@@ -359,3 +359,54 @@ fn the_translated_divergence_kernel_is_the_divergence() {
         }
     }
 }
+
+/// S11 as a rule on each sample, evaluated here from the point's incident cells and its
+/// status: `SolidRest::apply` sets a sample to rest exactly when it has a solid incident
+/// cell and either no fluid one or a Neumann status; every other sample keeps its value.
+/// Every method, random classes with many solids.
+#[test]
+fn solid_rest_is_the_rule_on_every_sample() {
+    use tflip::grid::layout::velocity_components;
+    use tflip::grid::StaggeredVelocity;
+    for seed in 0..4 {
+        let (classes, field) = random_world_in([6, 5, 7], 40 + seed, |r| {
+            if r < 0.45 {
+                CellClass::Fluid
+            } else if r < 0.75 {
+                CellClass::Solid
+            } else {
+                CellClass::Empty
+            }
+        });
+        let mut solids = classes.clone();
+        solids.classes.iter_mut().filter(|c| **c != CellClass::Solid).for_each(|c| *c = CellClass::Empty);
+        let ctx = OpContext::new(&classes, &field);
+        for method in every_method() {
+            let layout = method.layout();
+            let mut vel = StaggeredVelocity::from_fn(classes.dims, layout, |x, a| 1.0 + x[0] + 2.0 * x[1] + 3.0 * x[2] + a.index() as f64);
+            let before = vel.clone();
+            tflip::projection::SolidRest::new(method, &solids).apply(&ctx, &mut vel);
+            let (mut rested, mut kept_by_solid) = (0, 0);
+            for c in velocity_components(&classes.dims, layout) {
+                let full = [0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]];
+                for (idx, at) in c.lattice.samples_in(full) {
+                    let p = Point::of_sample(c.storage, at);
+                    let (cells, n) = p.incident();
+                    let has = |k: CellClass| cells[..n].iter().any(|x| classes.get(*x) == k);
+                    let rest = has(CellClass::Solid) && (!has(CellClass::Fluid) || p.status(&ctx, c.comp) == ComponentStatus::Neumann);
+                    let (got, was) = (vel.component(c.storage)[idx], before.component(c.storage)[idx]);
+                    let want = if rest { 0.0 } else { was };
+                    assert_eq!(got, want, "{method:?} seed {seed}: {p:?} component {:?}", c.comp);
+                    rested += rest as usize;
+                    kept_by_solid += (!rest && has(CellClass::Solid)) as usize;
+                }
+            }
+            // A face by a solid is Neumann once fluid touches it; an edge can stay free.
+            let free_expected = if layout.has_edges() { 5 } else { 0 };
+            assert!(
+                rested > 20 && kept_by_solid >= free_expected,
+                "{method:?}: the worlds must rest samples ({rested}) and keep free ones by solids ({kept_by_solid})"
+            );
+        }
+    }
+}

@@ -55,8 +55,10 @@ impl tflip_ops::CellView for SolidsAndFluid<'_> {
 }
 
 pub struct SolidRest {
-    /// Per stored component: the samples with a solid incident cell.
-    samples: Vec<(Storage, Vec<SolidSample>)>,
+    /// Per stored component: the samples with a solid incident cell, as the samples set to
+    /// rest whatever the classes (no non-solid incident cell, or Neumann once fluid touches
+    /// them) and those whose rest depends on whether a fluid cell touches them.
+    samples: Vec<(Storage, Vec<usize>, Vec<SolidSample>)>,
 }
 
 /// A sample with a solid incident cell: its index, its non-solid incident cells (at most 7)
@@ -98,8 +100,11 @@ impl SolidRest {
                             && p.status(&SolidsAndFluid(solids, nalgebra::Matrix3::identity()), c.comp) == ComponentStatus::Neumann;
                         Some(SolidSample { idx, open, n_open: n_open as u8, neumann })
                     })
-                    .collect();
-                (c.storage, list)
+                    .collect::<Vec<SolidSample>>();
+                // `apply` zeroes a sample with no fluid incident cell or a Neumann one: for
+                // these two kinds that holds at every step, so they need no class look-up.
+                let (always, checked): (Vec<SolidSample>, Vec<SolidSample>) = list.into_iter().partition(|s| s.n_open == 0 || s.neumann);
+                (c.storage, always.iter().map(|s| s.idx).collect(), checked)
             })
             .collect();
         SolidRest { samples }
@@ -108,12 +113,16 @@ impl SolidRest {
     /// Put the solids at rest in `vel` for the current classes.
     pub fn apply(&self, ctx: &OpContext, vel: &mut StaggeredVelocity) {
         let classes = &ctx.classes.classes;
-        for (storage, list) in &self.samples {
+        for (storage, always, list) in &self.samples {
             let values = vel.component_mut(*storage);
+            for &i in always {
+                values[i] = 0.0;
+            }
             for s in list {
                 let fluid = s.open[..s.n_open as usize].iter().any(|&i| classes[i] == CellClass::Fluid);
-                // Inactive (no fluid) or Neumann: the solid's velocity. Free edges keep theirs.
-                if !fluid || s.neumann {
+                // Inactive (no fluid): the solid's velocity (the Neumann samples are all in
+                // `always`). Free edges keep theirs.
+                if !fluid {
                     values[s.idx] = 0.0;
                 }
             }
