@@ -6,8 +6,8 @@
 //! scratch every time (P2G's accumulators, the system's rows, an AMG level's matrices), so
 //! with the defaults the same pages were returned and faulted in again, zeroed by the
 //! kernel, step after step. Measured side by side with `TFLIP_MALLOC=default` (the same
-//! binary): P2G on the face + edge 5.3 scene 4.0 → 2.8 ms per step, the step 17.5 → 16 ms;
-//! see README "Memory".
+//! binary, alternated `bench-step`): P2G on the face + edge 5.3 scene 3.8 → 2.5 ms per step,
+//! the step 17 → 15 ms; see README "Memory".
 //!
 //! Set: blocks up to 32 MiB (glibc's largest mmap threshold on 64-bit) come from the heap,
 //! and a heap is never trimmed, so freed memory is reused without a fault. The cost is a
