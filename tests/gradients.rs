@@ -123,15 +123,20 @@ fn every_method() -> Vec<Method> {
 
 /// Random classes (fluid, empty, solid) and random SPD tensors on a small grid.
 fn random_world(seed: u64) -> (CellClasses, TensorField) {
-    random_world_in([5, 4, 6], seed, |r| {
-        if r < 0.5 {
+    random_world_in([5, 4, 6], seed, fluid_solid_empty(0.5, 0.75))
+}
+
+/// The class of a uniform draw `r`: fluid below `fluid`, solid below `solid`, else empty.
+fn fluid_solid_empty(fluid: f64, solid: f64) -> impl Fn(f64) -> CellClass {
+    move |r| {
+        if r < fluid {
             CellClass::Fluid
-        } else if r < 0.75 {
+        } else if r < solid {
             CellClass::Solid
         } else {
             CellClass::Empty
         }
-    })
+    }
 }
 
 /// Random SPD tensors on a grid of `n` cells (h = 0.5), each cell's class `class(r)` of a
@@ -369,15 +374,7 @@ fn solid_rest_is_the_rule_on_every_sample() {
     use tflip::grid::layout::velocity_components;
     use tflip::grid::StaggeredVelocity;
     for seed in 0..4 {
-        let (classes, field) = random_world_in([6, 5, 7], 40 + seed, |r| {
-            if r < 0.45 {
-                CellClass::Fluid
-            } else if r < 0.75 {
-                CellClass::Solid
-            } else {
-                CellClass::Empty
-            }
-        });
+        let (classes, field) = random_world_in([6, 5, 7], 40 + seed, fluid_solid_empty(0.45, 0.75));
         let mut solids = classes.clone();
         solids.classes.iter_mut().filter(|c| **c != CellClass::Solid).for_each(|c| *c = CellClass::Empty);
         let ctx = OpContext::new(&classes, &field);

@@ -415,13 +415,7 @@ mod tests {
     /// the parallel one (over `PARALLEL_NNZ` entries), rectangular included.
     #[test]
     fn the_compact_product_has_the_plain_bits() {
-        let mut state = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::xorshift(0x9e3779b97f4a7c15);
         for (nrows, ncols, per_row) in [(50, 37, 5), (40_000, 39_000, 9)] {
             let rows: Vec<Vec<(usize, f64)>> = (0..nrows)
                 .map(|_| (0..per_row).map(|_| ((next() % ncols as u64) as usize, (next() % 2001) as f64 / 1000.0 - 1.0)).collect())
@@ -468,13 +462,7 @@ mod tests {
     }
 
     fn random_matrix(nrows: usize, ncols: usize, per_row: usize, seed: u64) -> CsrMatrix {
-        let mut state = seed;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::xorshift(seed);
         let rows: Vec<Vec<(usize, f64)>> = (0..nrows)
             .map(|_| (0..per_row).map(|_| ((next() % ncols as u64) as usize, (next() % 2001) as f64 / 1000.0 - 1.0)).collect())
             .collect();

@@ -106,13 +106,8 @@ mod tests {
     /// last chunk shorter than the others.
     #[test]
     fn dot2_is_the_two_dots() {
-        let mut state = 0x2545f4914f6cdd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % 20001) as f64 / 1e4 - 1.0
-        };
+        let mut bits = crate::xorshift(0x2545f4914f6cdd1d);
+        let mut next = || (bits() % 20001) as f64 / 1e4 - 1.0;
         for n in [0, 1, 4095, 4097, SERIAL_MAX, SERIAL_MAX + 12_345] {
             let (x, a, b): (Vec<f64>, Vec<f64>, Vec<f64>) =
                 (0..n).map(|_| (next(), next(), next())).fold((Vec::new(), Vec::new(), Vec::new()), |(mut x, mut a, mut b), (p, q, r)| {

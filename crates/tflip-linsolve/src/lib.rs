@@ -187,6 +187,18 @@ pub(crate) fn initial_residual(a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bo
     r
 }
 
+/// The unit tests' xorshift64 stream (Marsaglia 2003): each call gives the next state.
+#[cfg(test)]
+pub(crate) fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
