@@ -29,25 +29,24 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     sum_in_order(partial.into_iter())
 }
 
+/// [`sum_in_order`] of two sequences side by side: each sum in the order given, from −0.0.
+#[inline(always)]
+fn sum2_in_order(v: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
+    v.fold((-0.0, -0.0), |(s, t), (x, y)| (s + x, t + y))
+}
+
 /// `(Σ x_i a_i, Σ x_i b_i)` in one pass, each summed exactly as [`dot`] sums it (the same
 /// bits as the two calls): a sum is a chain of dependent additions, and the two chains run
 /// side by side instead of one after the other.
 pub fn dot2(x: &[f64], a: &[f64], b: &[f64]) -> (f64, f64) {
     debug_assert!(x.len() == a.len() && x.len() == b.len());
-    let chunk = |x: &[f64], a: &[f64], b: &[f64]| {
-        let (mut sa, mut sb) = (-0.0, -0.0);
-        for ((xi, ai), bi) in x.iter().zip(a).zip(b) {
-            sa += xi * ai;
-            sb += xi * bi;
-        }
-        (sa, sb)
-    };
-    let partial: Vec<(f64, f64)> = if x.len() <= SERIAL_MAX {
-        x.chunks(CHUNK).zip(a.chunks(CHUNK).zip(b.chunks(CHUNK))).map(|(x, (a, b))| chunk(x, a, b)).collect()
-    } else {
-        x.par_chunks(CHUNK).zip(a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK))).map(|(x, (a, b))| chunk(x, a, b)).collect()
-    };
-    (sum_in_order(partial.iter().map(|p| p.0)), sum_in_order(partial.iter().map(|p| p.1)))
+    let chunk = |x: &[f64], a: &[f64], b: &[f64]| sum2_in_order(x.iter().zip(a).zip(b).map(|((xi, ai), bi)| (xi * ai, xi * bi)));
+    if x.len() <= SERIAL_MAX {
+        return sum2_in_order(x.chunks(CHUNK).zip(a.chunks(CHUNK).zip(b.chunks(CHUNK))).map(|(x, (a, b))| chunk(x, a, b)));
+    }
+    let partial: Vec<(f64, f64)> =
+        x.par_chunks(CHUNK).zip(a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK))).map(|(x, (a, b))| chunk(x, a, b)).collect();
+    sum2_in_order(partial.into_iter())
 }
 
 pub fn norm2(x: &[f64]) -> f64 {
