@@ -61,13 +61,12 @@ pub struct SolidRest {
     samples: Vec<(Storage, Vec<usize>, Vec<SolidSample>)>,
 }
 
-/// A sample with a solid incident cell: its index, its non-solid incident cells (at most 7)
-/// and whether it is Neumann once fluid touches it (a static property of the solids).
+/// A sample with a solid incident cell that is not Neumann once fluid touches it: its index
+/// and its non-solid incident cells (at most 7).
 struct SolidSample {
     idx: usize,
     open: [usize; 8],
     n_open: u8,
-    neumann: bool,
 }
 
 impl SolidRest {
@@ -98,13 +97,13 @@ impl SolidRest {
                         // depends on the solids only): every non-solid cell seen as fluid.
                         let neumann = n_open > 0
                             && p.status(&SolidsAndFluid(solids, nalgebra::Matrix3::identity()), c.comp) == ComponentStatus::Neumann;
-                        Some(SolidSample { idx, open, n_open: n_open as u8, neumann })
+                        // `apply` zeroes a sample with no fluid incident cell or a Neumann one:
+                        // with no open cell, or Neumann, that holds at every step.
+                        Some((n_open == 0 || neumann, SolidSample { idx, open, n_open: n_open as u8 }))
                     })
-                    .collect::<Vec<SolidSample>>();
-                // `apply` zeroes a sample with no fluid incident cell or a Neumann one: for
-                // these two kinds that holds at every step, so they need no class look-up.
-                let (always, checked): (Vec<SolidSample>, Vec<SolidSample>) = list.into_iter().partition(|s| s.n_open == 0 || s.neumann);
-                (c.storage, always.iter().map(|s| s.idx).collect(), checked)
+                    .collect::<Vec<(bool, SolidSample)>>();
+                let (always, checked): (Vec<_>, Vec<_>) = list.into_iter().partition(|(always, _)| *always);
+                (c.storage, always.into_iter().map(|(_, s)| s.idx).collect(), checked.into_iter().map(|(_, s)| s).collect())
             })
             .collect();
         SolidRest { samples }
