@@ -464,3 +464,119 @@ fn a_failed_solve_keeps_its_typed_error() {
     let chain = err.source().and_then(|s| s.source()).expect("the solve error at the end of the chain");
     assert_eq!(chain.to_string(), solve.to_string());
 }
+
+/// The particle kernels run [`tflip::grid::LANES`] particles at a time. Each particle's
+/// result must be its own RK3 step and G2P update, bit for bit: here restated point by point
+/// (the scalar stencil, sampler and deflection, Ralston's weights, the clamp and the solid
+/// rule), for particles of a running scene plus particles everywhere in the box, on and
+/// past its walls, far outside and not finite; with no deflection and with both readings;
+/// in the AVX2 build (where the CPU has it) and the baseline build.
+#[test]
+fn lane_kernels_are_the_one_particle_rk3_and_g2p() {
+    use tflip::grid::lanes::{set_simd, Simd};
+    use tflip::grid::{CellClass, PointStencil};
+    use tflip::sim::advection::{advect, Deflection, Reading};
+    use tflip::sim::particles::cell_of;
+    use tflip::sim::transfer::{grid_to_particles, VelocitySampler};
+    let mut sim = build(&scene_text("face-edge", FULL, ANISO));
+    run(&mut sim, 3);
+    let s = &sim.state;
+    let (d, dt) = (s.solids.dims, s.dt);
+    let hi = [d.nx, d.ny, d.nz].map(|n| n as f64 * d.h);
+    let mut p = s.particles.clone();
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut unit = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..1500 {
+        let x = hi.map(|h| (-0.05 + 1.1 * unit()) * h);
+        let v = [0; 3].map(|_| 4.0 * unit() - 2.0);
+        p.push(x, v);
+    }
+    for far in [1e12, -1e12, f64::NAN, f64::INFINITY] {
+        p.push([0.3, far, 0.4], [0.1, 0.2, 0.3]);
+    }
+    if p.len().is_multiple_of(tflip::grid::LANES) {
+        p.push([0.41, 0.52, 0.63], [0.0, 0.0, -1.0]); // a padded last group
+    }
+    let sampler = VelocitySampler::new(&s.vel);
+    let mut defl = Deflection::new(&s.tensors, &s.solids);
+    let bits = |v: &[[f64; 3]]| v.iter().flat_map(|x| x.map(f64::to_bits)).collect::<Vec<_>>();
+    let mut moved_by_deflection = 0;
+    for reading in [None, Some(Reading::Path), Some(Reading::Acceleration)] {
+        if let Some(r) = reading {
+            defl.reading = r;
+        }
+        let defl = reading.map(|_| &defl);
+        // The point-by-point statement of one RK3 step (advection.rs, eq. 3.20).
+        let stage = |x: [f64; 3]| {
+            let st = PointStencil::new(&d, x);
+            let u = sampler.at(&st);
+            match defl {
+                None => (u, [0.0; 3]),
+                Some(df) => {
+                    let du = df.apply(&st, st.cell(&d), u, false);
+                    ([0, 1, 2].map(|a| u[a] + dt * du[a]), du)
+                }
+            }
+        };
+        let mut want = p.clone();
+        for (x, v) in want.x.iter_mut().zip(want.v.iter_mut()) {
+            let x0 = *x;
+            let (k1, a1) = stage(x0);
+            let (k2, a2) = stage([0, 1, 2].map(|a| x0[a] + 0.5 * dt * k1[a]));
+            let (k3, a3) = stage([0, 1, 2].map(|a| x0[a] + 0.75 * dt * k2[a]));
+            if reading == Some(Reading::Acceleration) {
+                for a in 0..3 {
+                    v[a] += dt * (2.0 / 9.0 * a1[a] + 3.0 / 9.0 * a2[a] + 4.0 / 9.0 * a3[a]);
+                }
+            }
+            let x1 = [0, 1, 2]
+                .map(|a| (x0[a] + dt * (2.0 / 9.0 * k1[a] + 3.0 / 9.0 * k2[a] + 4.0 / 9.0 * k3[a])).clamp(1e-9 * d.h, hi[a] - 1e-9 * d.h));
+            if s.solids.get(cell_of(x1, d.h)) != CellClass::Solid && x1.iter().all(|c| c.is_finite()) {
+                *x = x1;
+            }
+        }
+        for simd in [Simd::Auto, Simd::Baseline] {
+            set_simd(simd);
+            let mut got = p.clone();
+            advect(&mut got, &s.vel, &s.solids, dt, defl, false);
+            assert_eq!(bits(&got.x), bits(&want.x), "{reading:?}, {simd:?}: positions");
+            assert_eq!(bits(&got.v), bits(&want.v), "{reading:?}, {simd:?}: velocities");
+        }
+        set_simd(Simd::Auto);
+        if reading.is_some() {
+            let mut plain = p.clone();
+            advect(&mut plain, &s.vel, &s.solids, dt, None, false);
+            moved_by_deflection = bits(&plain.x).iter().zip(bits(&want.x)).filter(|(a, b)| *a != b).count();
+        }
+    }
+    assert!(moved_by_deflection > 100, "the deflection must act on the test's particles ({moved_by_deflection} coordinates)");
+    // G2P: (1 − α) u_p + I(û_new − (1 − α) û_saved), the saved grid a scaled copy.
+    let mut saved = s.vel.clone();
+    for c in tflip::grid::layout::velocity_components(&d, saved.layout()) {
+        saved.component_mut(c.storage).iter_mut().for_each(|u| *u *= 0.7);
+    }
+    let alpha = 0.05;
+    let mut w = s.vel.clone();
+    for c in tflip::grid::layout::velocity_components(&d, w.layout()) {
+        let old = saved.component(c.storage).to_vec();
+        w.component_mut(c.storage).iter_mut().zip(&old).for_each(|(u, o)| *u -= (1.0 - alpha) * o);
+    }
+    let sw = VelocitySampler::new(&w);
+    let mut want = p.clone();
+    for (v, x) in want.v.iter_mut().zip(&want.x) {
+        let iw = sw.at(&PointStencil::new(&d, *x));
+        *v = [0, 1, 2].map(|a| (1.0 - alpha) * v[a] + iw[a]);
+    }
+    for simd in [Simd::Auto, Simd::Baseline] {
+        set_simd(simd);
+        let mut got = p.clone();
+        grid_to_particles(&mut got, &s.vel, &saved, alpha);
+        assert_eq!(bits(&got.v), bits(&want.v), "G2P, {simd:?}");
+    }
+    set_simd(Simd::Auto);
+}

@@ -83,12 +83,13 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
     let steps = a.steps as f64;
     let n = particle_steps / steps;
     println!(
-        "# tflip bench-step {}: grid {:?}, {:.0} particles (mean), method {}, {} rayon threads, {} steps after {} warm-up",
+        "# tflip bench-step {}: grid {:?}, {:.0} particles (mean), method {}, {} rayon threads, lane kernels {}, {} steps after {} warm-up",
         scene.name,
         scene.grid.size,
         n,
         scene.projection.method,
         rayon::current_num_threads(),
+        if tflip_grid::lanes::avx2_active() { "AVX2" } else { "baseline" },
         a.steps,
         a.warmup
     );

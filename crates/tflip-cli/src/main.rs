@@ -56,9 +56,22 @@ enum Command {
     DesignLayer(harness_cmd::DesignArgs),
 }
 
+/// `TFLIP_SIMD=baseline` runs the particle kernels' baseline build on a CPU with AVX2 (the
+/// same bits; for measuring the two with one binary); unset or `auto` is the default.
+fn simd_setting() -> Result<(), String> {
+    use tflip_grid::lanes::{set_simd, Simd};
+    match std::env::var("TFLIP_SIMD").as_deref() {
+        Ok("") | Ok("auto") | Err(std::env::VarError::NotPresent) => set_simd(Simd::Auto),
+        Ok("baseline") => set_simd(Simd::Baseline),
+        Ok(o) => return Err(format!("TFLIP_SIMD={o}: expected \"auto\" (the default) or \"baseline\"")),
+        Err(e) => return Err(format!("TFLIP_SIMD: {e}")),
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Err(e) = memory::keep_freed_memory() {
+    if let Err(e) = memory::keep_freed_memory().and_then(|_| simd_setting()) {
         eprintln!("tflip: error: {e}");
         return ExitCode::FAILURE;
     }

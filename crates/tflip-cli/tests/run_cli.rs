@@ -82,27 +82,45 @@ fn run_refuses_runaway_and_escaping_scenes_before_running() {
 /// aside; a value it does not know stops the command with the variable named.
 #[test]
 fn the_malloc_setting_changes_no_result() {
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/scenes/pool_small.toml");
-    let metrics = |mode: &str| {
-        let dir = std::env::temp_dir().join(format!("tflip-malloc-{mode}-{}", std::process::id()));
-        let out = Command::new(env!("CARGO_BIN_EXE_tflip"))
-            .args(["run", scene, "--frames", "2", "--no-vtk", "--out", dir.to_str().unwrap()])
-            .env("TFLIP_MALLOC", mode)
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "TFLIP_MALLOC={mode}: {}", String::from_utf8_lossy(&out.stderr));
-        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-        std::fs::remove_dir_all(&dir).ok();
-        let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let keep: Vec<usize> = (0..header.len()).filter(|&k| !header[k].starts_with("t_")).collect();
-        assert!(keep.len() > 10 && keep.len() < header.len(), "{header:?}");
-        lines.map(|l| keep.iter().map(|&k| l.split(',').nth(k).unwrap().to_string()).collect::<Vec<_>>()).collect::<Vec<_>>()
-    };
-    let (default, kept) = (metrics("default"), metrics("keep"));
+    let (default, kept) = (metrics_with("TFLIP_MALLOC", "default"), metrics_with("TFLIP_MALLOC", "keep"));
     assert!(default.len() > 2);
     assert_eq!(default, kept);
-    let out = Command::new(env!("CARGO_BIN_EXE_tflip")).args(["mask", "--method", "face"]).env("TFLIP_MALLOC", "huge").output().unwrap();
+    refused("TFLIP_MALLOC", "huge");
+}
+
+/// The particle kernels' baseline build (`TFLIP_SIMD=baseline`) writes the metrics the
+/// default (AVX2 where the CPU has it) writes, timings aside; an unknown value stops the
+/// command with the variable named.
+#[test]
+fn the_simd_setting_changes_no_result() {
+    let (auto, baseline) = (metrics_with("TFLIP_SIMD", "auto"), metrics_with("TFLIP_SIMD", "baseline"));
+    assert!(auto.len() > 2);
+    assert_eq!(auto, baseline);
+    refused("TFLIP_SIMD", "avx512");
+}
+
+/// The metrics (timing columns dropped) of a 2-frame run of the small pool with `var=mode`.
+fn metrics_with(var: &str, mode: &str) -> Vec<Vec<String>> {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/scenes/pool_small.toml");
+    let dir = std::env::temp_dir().join(format!("tflip-{var}-{mode}-{}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip"))
+        .args(["run", scene, "--frames", "2", "--no-vtk", "--out", dir.to_str().unwrap()])
+        .env(var, mode)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{var}={mode}: {}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len()).filter(|&k| !header[k].starts_with("t_")).collect();
+    assert!(keep.len() > 10 && keep.len() < header.len(), "{header:?}");
+    lines.map(|l| keep.iter().map(|&k| l.split(',').nth(k).unwrap().to_string()).collect::<Vec<_>>()).collect()
+}
+
+/// `var=value` stops a command with the variable and value named.
+fn refused(var: &str, value: &str) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip")).args(["mask", "--method", "face"]).env(var, value).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("TFLIP_MALLOC=huge"), "{err}");
+    assert!(!out.status.success() && err.contains(&format!("{var}={value}")), "{err}");
 }

@@ -17,6 +17,7 @@
 //! computes the six (3 axes × 2 offsets) once and serves all nine velocity lattices and the
 //! cell lattice.
 use crate::dims::{Axis, Cell, GridDims};
+use crate::lanes::{Lanes, Real, LANES};
 
 /// Coordinates of linear index `idx` in an array of `shape` (x fastest).
 #[inline]
@@ -250,7 +251,10 @@ impl AxisWeights {
             return AxisWeights { idx: [i0 as usize, i0 as usize + 1], w: [1.0 - f, f], inv: 1.0 };
         }
         let inside = |i: i64| i >= 0 && i <= last;
-        let (in0, in1) = (inside(i0), inside(i0 + 1));
+        // Saturating: `i0` is `i64::MAX` for `s = +∞`, and a wrapped `i0 + 1` made the pair
+        // `[last, 0]`, a negative step the kernels would have read past the lattice with.
+        let i1 = i0.saturating_add(1);
+        let (in0, in1) = (inside(i0), inside(i1));
         let w = [if in0 { 1.0 - f } else { 0.0 }, if in1 { f } else { 0.0 }];
         let inv = match (in0, in1) {
             (true, true) => 1.0,
@@ -258,7 +262,7 @@ impl AxisWeights {
             _ if w[0] + w[1] > 0.0 => 1.0 / (w[0] + w[1]),
             _ => 0.0,
         };
-        AxisWeights { idx: [i0.clamp(0, last) as usize, (i0 + 1).clamp(0, last) as usize], w, inv }
+        AxisWeights { idx: [i0.clamp(0, last) as usize, i1.clamp(0, last) as usize], w, inv }
     }
 }
 
@@ -266,8 +270,8 @@ impl AxisWeights {
 /// x86-64 target has no rounding instruction, and this is the transfers' hottest line.
 #[inline]
 pub fn floor_i64(s: f64) -> i64 {
-    let t = s as i64; // truncates toward zero
-    t - ((t as f64) > s) as i64
+    let t = s as i64; // truncates toward zero (saturating: ±∞ give i64::MIN / MAX)
+    t.saturating_sub(((t as f64) > s) as i64)
 }
 
 /// Trilinear weights of one point on every lattice of a grid (see the module docs).
@@ -521,11 +525,226 @@ unsafe fn trilinear_in_bounds([ax, ay, az]: [&AxisWeights; 3], v: LatticeValues)
     // SAFETY: `idx[0] ≤ idx[1] < n` on every axis (`AxisWeights::of` builds only such pairs;
     // the bounds are the caller's contract), so every index below is at most
     // `(nx − 1) + (ny − 1) nx + (nz − 1) nx ny < nx ny nz`, the length (`LatticeValues::new`).
-    let at = |i: usize| unsafe { *v.values.get_unchecked(i) };
-    let row = |r: usize| ax.w[0] * at(r) + ax.w[1] * at(r + dx);
-    let s =
-        az.w[0] * (ay.w[0] * row(base) + ay.w[1] * row(base + dy)) + az.w[1] * (ay.w[0] * row(base + dz) + ay.w[1] * row(base + dy + dz));
-    s * (ax.inv * ay.inv * az.inv)
+    let at = |kx: usize, ky: usize, kz: usize| unsafe { *v.values.get_unchecked(base + kx * dx + ky * dy + kz * dz) };
+    trilinear_sum([ax.w, ay.w, az.w], Some([ax.inv, ay.inv, az.inv]), at)
+}
+
+/// The trilinear formula, once for one point (`f64`) and for [`LANES`] points ([`Lanes`]):
+/// the samples `at(kx, ky, kz)` of a 2×2×2 block with per-axis weights `w`, combined along
+/// x, then y, then z, times the product of the per-axis `1 / weight sum`. Each lane of the
+/// lane form does the one-point arithmetic in the same order, so both give the same bits.
+#[inline(always)]
+fn trilinear_sum<T: Real>(w: [[T; 2]; 3], inv: Option<[T; 3]>, at: impl Fn(usize, usize, usize) -> T) -> T {
+    let [wx, wy, wz] = w;
+    let row = |ky: usize, kz: usize| wx[0] * at(0, ky, kz) + wx[1] * at(1, ky, kz);
+    let s = wz[0] * (wy[0] * row(0, 0) + wy[1] * row(1, 0)) + wz[1] * (wy[0] * row(0, 1) + wy[1] * row(1, 1));
+    // `None`: every `1 / weight sum` is exactly 1 (both samples inside on every axis), and
+    // `s · 1 = s` exactly, so the product is skipped.
+    match inv {
+        Some(inv) => s * (inv[0] * inv[1] * inv[2]),
+        None => s,
+    }
+}
+
+/// The [`PointStencil`]s of [`LANES`] points, stored lane by lane (one array per field, a
+/// lane per point): the particle kernels interpolate the group's points on a lattice in one
+/// pass, each lane with its point's weights and samples.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneStencil {
+    /// `first[d][half]`: the lower sample index along axis `d` (per lane).
+    first: [[[u32; LANES]; 2]; 3],
+    /// `step[d][half]`: the second sample's index minus the first (0 or 1).
+    step: [[[u32; LANES]; 2]; 3],
+    w: [[[Lanes; 2]; 2]; 3],
+    inv: [[Lanes; 2]; 3],
+    /// Every lane has both samples inside on every axis and offset (the common case): every
+    /// step is 1 sample and every `inv` exactly 1, so the kernels take them as constants.
+    interior: bool,
+    grid: [usize; 3],
+}
+
+/// Coordinates (in sample units) below this magnitude take the lane path of
+/// [`StencilGrid::at_lanes`] (their floor fits an `i32` with room for the `+ 1`).
+const LANE_COORD_MAX: f64 = (1u64 << 30) as f64;
+
+impl StencilGrid {
+    /// Whether the lanes' 32-bit sample indices hold every lattice of this grid.
+    #[inline(always)]
+    fn lanes_fit(&self) -> bool {
+        let [a, b, c] = self.n.map(|n| n as u64 + 1);
+        a * b * c <= u32::MAX as u64 && self.n.iter().all(|&n| (n as f64) < LANE_COORD_MAX)
+    }
+    /// The stencils of `xs` (m): per lane, the weights and indices [`Self::at`] gives that
+    /// point (`layout::tests::lane_stencils_are_the_point_stencils` compares them). Computed lane by lane in the vector
+    /// registers; a group with a point far outside the grid (or not finite) is made point by
+    /// point through [`Self::at`] instead.
+    #[inline(always)]
+    pub fn at_lanes(&self, xs: [Lanes; 3]) -> LaneStencil {
+        assert!(self.lanes_fit(), "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);
+        let mut st = LaneStencil {
+            first: [[[0; LANES]; 2]; 3],
+            step: [[[1; LANES]; 2]; 3],
+            w: [[[Lanes::default(); 2]; 2]; 3],
+            inv: [[Lanes::splat(1.0); 2]; 3],
+            interior: true,
+            grid: self.n,
+        };
+        for d in 0..3 {
+            let s0: [f64; LANES] = (xs[d] * Lanes::splat(self.inv_h)).0;
+            // NaN fails the comparison: such a group takes the point path.
+            if !s0.iter().all(|s| s.abs() < LANE_COORD_MAX) {
+                return self.at_points(xs);
+            }
+            // `floor_i64` in 32 bits (exact below LANE_COORD_MAX).
+            let i0: [i32; LANES] = std::array::from_fn(|l| {
+                // SAFETY: |s0| < 2^30 and not NaN (checked above): the truncation fits.
+                let t: i32 = unsafe { s0[l].to_int_unchecked() };
+                t - ((t as f64) > s0[l]) as i32
+            });
+            let f0: [f64; LANES] = std::array::from_fn(|l| s0[l] - i0[l] as f64);
+            let s1: [f64; LANES] = std::array::from_fn(|l| s0[l] - 0.5);
+            let i1: [i32; LANES] = std::array::from_fn(|l| if f0[l] >= 0.5 { i0[l] } else { i0[l] - 1 });
+            let f1: [f64; LANES] = std::array::from_fn(|l| s1[l] - i1[l] as f64);
+            let n = self.n[d] as i32;
+            let inside = (0..LANES).all(|l| i0[l] >= 0 && i0[l] < n && i1[l] >= 0 && i1[l] < n - 1);
+            if !inside {
+                st.interior = false;
+                // Near a wall: `AxisWeights::of`'s general rule, point by point.
+                for l in 0..LANES {
+                    let a = [AxisWeights::of(s0[l], i0[l] as i64, n as i64), AxisWeights::of(s1[l], i1[l] as i64, n as i64 - 1)];
+                    for h in 0..2 {
+                        st.first[d][h][l] = a[h].idx[0] as u32;
+                        st.step[d][h][l] = (a[h].idx[1] - a[h].idx[0]) as u32;
+                        st.w[d][h][0].0[l] = a[h].w[0];
+                        st.w[d][h][1].0[l] = a[h].w[1];
+                        st.inv[d][h].0[l] = a[h].inv;
+                    }
+                }
+                continue;
+            }
+            // Both samples inside on every lane: `AxisWeights::of`'s first case.
+            st.first[d][0] = i0.map(|i| i as u32);
+            st.first[d][1] = i1.map(|i| i as u32);
+            st.w[d][0] = [Lanes::from_fn(|l| 1.0 - f0[l]), Lanes(f0)];
+            st.w[d][1] = [Lanes::from_fn(|l| 1.0 - f1[l]), Lanes(f1)];
+        }
+        st
+    }
+    /// [`Self::at_lanes`] through [`Self::at`], point by point.
+    #[cold]
+    fn at_points(&self, xs: [Lanes; 3]) -> LaneStencil {
+        let mut s = LaneStencil {
+            first: [[[0; LANES]; 2]; 3],
+            step: [[[0; LANES]; 2]; 3],
+            w: [[[Lanes::default(); 2]; 2]; 3],
+            inv: [[Lanes::default(); 2]; 3],
+            interior: false,
+            grid: self.n,
+        };
+        for l in 0..LANES {
+            let st = self.at(xs.map(|x| x.0[l]));
+            for d in 0..3 {
+                for h in 0..2 {
+                    let a = &st.axes[d][h];
+                    s.first[d][h][l] = a.idx[0] as u32;
+                    s.step[d][h][l] = (a.idx[1] - a.idx[0]) as u32;
+                    s.w[d][h][0].0[l] = a.w[0];
+                    s.w[d][h][1].0[l] = a.w[1];
+                    s.inv[d][h].0[l] = a.inv;
+                }
+            }
+        }
+        s
+    }
+}
+
+impl LaneStencil {
+    /// Cells per axis of the grid the stencils were built for.
+    #[inline(always)]
+    pub fn grid(&self) -> [usize; 3] {
+        self.grid
+    }
+    /// The linear index of each point's cell ([`PointStencil::cell`]).
+    #[inline(always)]
+    pub fn cells(&self, dims: &GridDims) -> [usize; LANES] {
+        std::array::from_fn(|l| {
+            let c = [0, 1, 2].map(|d| (self.first[d][0][l] as usize).min(dims.n()[d] - 1));
+            c[0] + dims.nx * (c[1] + dims.ny * c[2])
+        })
+    }
+    /// Per lane, the block's first sample and its steps along x, y, z on a lattice with
+    /// offsets `(HX, HY, HZ)`, rows of `sx` and planes of `sxy` samples ([`Block`]'s
+    /// addressing; in 32 bits, which `StencilGrid::at_lanes` checked hold the grid's
+    /// lattices).
+    #[inline(always)]
+    fn blocks<const HX: usize, const HY: usize, const HZ: usize>(&self, sx: usize, sxy: usize) -> [[u32; LANES]; 4] {
+        let (sx, sxy) = (sx as u32, sxy as u32);
+        [
+            std::array::from_fn(|l| self.first[0][HX][l] + self.first[1][HY][l] * sx + self.first[2][HZ][l] * sxy),
+            self.step[0][HX],
+            self.step[1][HY].map(|s| s * sx),
+            self.step[2][HZ].map(|s| s * sxy),
+        ]
+    }
+    /// The weights of the 2×2×2 block with offsets `(HX, HY, HZ)`.
+    #[inline(always)]
+    fn weights<const HX: usize, const HY: usize, const HZ: usize>(&self) -> [[Lanes; 2]; 3] {
+        [self.w[0][HX], self.w[1][HY], self.w[2][HZ]]
+    }
+    /// [`PointStencil::interpolate_on_unchecked`] of every lane: the same bits per lane.
+    ///
+    /// # Safety
+    /// As [`PointStencil::interpolate_on_unchecked`]: `v` is the lattice with offsets
+    /// `(HX, HY, HZ)` of the grid in [`Self::grid`].
+    #[inline(always)]
+    pub unsafe fn interpolate_on_unchecked<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> Lanes {
+        debug_assert_eq!(v.shape, Lattice::shape_on(self.grid, [HX == 1, HY == 1, HZ == 1]));
+        let [b, dx, dy, dz] = self.blocks::<HX, HY, HZ>(v.shape[0], v.plane);
+        let w = self.weights::<HX, HY, HZ>();
+        let load = |i: [u32; LANES]| Lanes::from_fn(|l| unsafe { *v.values.get_unchecked(i[l] as usize) });
+        // SAFETY (both loads): per lane as in `trilinear_in_bounds` (the caller's contract).
+        if self.interior {
+            let (sx, sxy) = (v.shape[0] as u32, v.plane as u32);
+            let at = |kx: usize, ky: usize, kz: usize| {
+                let o = kx as u32 + ky as u32 * sx + kz as u32 * sxy;
+                load(b.map(|b| b + o))
+            };
+            return trilinear_sum(w, None, at);
+        }
+        let at = |kx: usize, ky: usize, kz: usize| {
+            let (kx, ky, kz) = (kx as u32, ky as u32, kz as u32);
+            load(std::array::from_fn(|l| b[l] + kx * dx[l] + ky * dy[l] + kz * dz[l]))
+        };
+        trilinear_sum(w, Some([self.inv[0][HX], self.inv[1][HY], self.inv[2][HZ]]), at)
+    }
+    /// [`PointStencil::for_each_on`] of every lane: the 8 samples (z slowest, then y, x
+    /// fastest) as each lane's index and the lanes' weights, each weight computed as
+    /// [`Block::for_each`] computes it.
+    #[inline(always)]
+    pub fn for_each_on<const HX: usize, const HY: usize, const HZ: usize>(
+        &self,
+        sx: usize,
+        sxy: usize,
+        mut f: impl FnMut([usize; LANES], Lanes),
+    ) {
+        let [b, dx, dy, dz] = self.blocks::<HX, HY, HZ>(sx, sxy);
+        let [wx, wy, wz] = self.weights::<HX, HY, HZ>();
+        for kz in 0..2 {
+            for ky in 0..2 {
+                let wyz = wy[ky] * wz[kz];
+                for kx in 0..2 {
+                    let (x, y, z) = (kx as u32, ky as u32, kz as u32);
+                    f(std::array::from_fn(|l| (b[l] + x * dx[l] + y * dy[l] + z * dz[l]) as usize), wx[kx] * wyz);
+                }
+            }
+        }
+    }
+    /// [`PointStencil::inv_weight_sum_cells`] of every lane; `None` where it is exactly 1 on
+    /// every lane (an interior group).
+    #[inline(always)]
+    pub fn inv_weight_sum_cells(&self) -> Option<Lanes> {
+        (!self.interior).then(|| self.inv[0][1] * self.inv[1][1] * self.inv[2][1])
+    }
 }
 
 /// Where a velocity component is stored: a lattice, the component it holds, and its array
@@ -664,8 +883,21 @@ mod tests {
 
     #[test]
     fn floor_matches_std() {
-        for s in [-2.5, -2.0, -1e-300, -0.0, 0.0, 0.3, 1.0, 1.999999, 7.5e12, -7.5e12] {
+        for s in
+            [-2.5, -2.0, -1e-300, -0.0, 0.0, 0.3, 1.0, 1.999999, 7.5e12, -7.5e12, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY, f64::NAN]
+        {
             assert_eq!(floor_i64(s), s.floor() as i64, "{s}");
+        }
+    }
+
+    /// Far outside and infinite coordinates give both samples weight 0 and an ordered pair
+    /// of indices inside the lattice (the kernels step from the first to the second).
+    #[test]
+    fn axis_weights_far_outside_are_zero_and_ordered() {
+        for s in [1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY] {
+            let a = AxisWeights::of(s, floor_i64(s), 4);
+            assert!(a.idx[0] <= a.idx[1] && a.idx[1] <= 4, "{s}: {:?}", a.idx);
+            assert_eq!((a.w, a.inv), ([0.0, 0.0], 0.0), "{s}");
         }
     }
 
@@ -737,6 +969,90 @@ mod tests {
                 assert_eq!(on.to_bits(), got.to_bits(), "{l:?} at {x:?}");
             }
         }
+    }
+
+    /// The lane stencil gives every lane its point's bits: on every lattice the lane
+    /// interpolation is `interpolate_on` of that point, the visited samples and weights are
+    /// `for_each_on`'s, the cells `cell`'s. Groups wholly inside (the constant-step path),
+    /// groups with points on and past the walls (the per-lane rule), and groups with a point
+    /// far outside or not finite (the point-by-point path).
+    #[test]
+    fn lane_stencils_are_the_point_stencils() {
+        let d = GridDims::new([6, 5, 4], 0.25);
+        let grid = StencilGrid::new(&d);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let hi = [1.5, 1.25, 1.0];
+        let mut groups: Vec<[[f64; 3]; LANES]> = Vec::new();
+        for g in 0..300 {
+            groups.push(std::array::from_fn(|_| {
+                std::array::from_fn(|a| match g % 3 {
+                    0 => (0.1 + 0.8 * unit()) * hi[a],                                            // inside
+                    1 => (-0.3 + 1.6 * unit()) * hi[a],                                           // about the walls
+                    _ => [0.0, hi[a], 0.5 * d.h, hi[a] - 0.5 * d.h][(unit() * 4.0) as usize % 4], // on walls and centres
+                })
+            }));
+        }
+        for far in [1e12, -1e12, f64::NAN, f64::INFINITY] {
+            groups.push([[0.3, 0.4, 0.5], [far, 0.2, 0.2], [0.7, 0.3, 0.9], [0.1, 0.1, 0.1]]);
+        }
+        let mut paths = [0; 2];
+        for (gi, g) in groups.iter().enumerate() {
+            let lanes = grid.at_lanes([0, 1, 2].map(|a| Lanes::from_fn(|l| g[l][a])));
+            paths[usize::from(lanes.interior)] += 1;
+            let points = g.map(|x| grid.at(x));
+            assert_eq!(lanes.cells(&d), points.map(|p| p.cell(&d)), "group {gi}");
+            for l in velocity_components(&d, Layout::FacesEdgesCorners).iter().map(|c| c.lattice).chain([Lattice::cells(&d)]) {
+                let vals: Vec<f64> = (0..l.len()).map(|i| ((i * 7919) % 101) as f64 * 0.01 - 0.4).collect();
+                let lv = LatticeValues::new(&l, &vals);
+                macro_rules! on {
+                    ($($h:literal),*) => {{
+                        // SAFETY: `lv` is the lattice with these offsets of `d`.
+                        let got = unsafe { lanes.interpolate_on_unchecked::<$($h),*>(lv) };
+                        let want = points.map(|p| p.interpolate_on::<$($h),*>(lv));
+                        let mut visits = vec![];
+                        lanes.for_each_on::<$($h),*>(l.shape[0], l.plane(), |i, w| visits.push((i, w.0.map(f64::to_bits))));
+                        let mut point_visits = vec![];
+                        for k in 0..8 {
+                            let mut n = 0;
+                            let mut iw = [(0, 0); LANES];
+                            for (j, p) in points.iter().enumerate() {
+                                n = 0;
+                                p.for_each_on::<$($h),*>(l.shape[0], l.plane(), |i, w| {
+                                    if n == k {
+                                        iw[j] = (i, w.to_bits());
+                                    }
+                                    n += 1;
+                                });
+                            }
+                            assert_eq!(n, 8);
+                            point_visits.push((iw.map(|v| v.0), iw.map(|v| v.1)));
+                        }
+                        (got, want, visits, point_visits)
+                    }};
+                }
+                let (got, want, visits, point_visits) = match l.half.map(usize::from) {
+                    [0, 1, 1] => on!(0, 1, 1),
+                    [1, 0, 1] => on!(1, 0, 1),
+                    [1, 1, 0] => on!(1, 1, 0),
+                    [1, 0, 0] => on!(1, 0, 0),
+                    [0, 1, 0] => on!(0, 1, 0),
+                    [0, 0, 1] => on!(0, 0, 1),
+                    [0, 0, 0] => on!(0, 0, 0),
+                    _ => on!(1, 1, 1),
+                };
+                assert_eq!(got.0.map(f64::to_bits), want.map(f64::to_bits), "group {gi} on {l:?}: {g:?}");
+                assert_eq!(visits, point_visits, "group {gi} on {l:?}: visited samples");
+            }
+            let inv = lanes.inv_weight_sum_cells().map_or([1f64.to_bits(); LANES], |v| v.0.map(f64::to_bits));
+            assert_eq!(inv, points.map(|p| p.inv_weight_sum_cells().to_bits()), "group {gi}");
+        }
+        assert!(paths[0] > 50 && paths[1] > 50, "both paths taken: {paths:?}");
     }
 
     #[test]

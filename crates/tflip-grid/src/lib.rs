@@ -13,11 +13,13 @@
 mod cells;
 mod dims;
 mod fields;
+pub mod lanes;
 pub mod layout;
 mod tensor;
 
 pub use cells::{CellClass, CellClasses, RowExtents};
 pub use dims::{offset, Axis, Cell, GridDims};
 pub use fields::{EdgeField, FaceField, StaggeredVelocity};
-pub use layout::{staggered_cell, Lattice, Layout, Offset27, PointStencil, StencilGrid};
+pub use lanes::{Lanes, Real, LANES};
+pub use layout::{staggered_cell, LaneStencil, Lattice, Layout, Offset27, PointStencil, StencilGrid};
 pub use tensor::{Tensor, TensorError, TensorField, WestinMeasures};

@@ -14,9 +14,12 @@
 //! Boundaries (docs/deviations.md S5): a step is clamped to the grid, and a particle whose
 //! new position lies in a solid cell keeps its old position.
 use crate::particles::{cell_of, Particles};
-use crate::transfer::{VelocitySampler, PARTICLE_CHUNK};
+use crate::transfer::{lane_group, VelocitySampler, PARTICLE_CHUNK};
 use rayon::prelude::*;
-use tflip_grid::{CellClass, CellClasses, GridDims, Lattice, PointStencil, StaggeredVelocity, StencilGrid, TensorField};
+use tflip_grid::lanes::{dispatch, Kernel};
+use tflip_grid::{
+    CellClass, CellClasses, GridDims, LaneStencil, Lanes, Lattice, PointStencil, Real, StaggeredVelocity, StencilGrid, TensorField, LANES,
+};
 
 /// How the deflection acts (scene key `effects.tensor_advection_reading`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -101,7 +104,8 @@ impl Deflection {
         self.gain_bound
     }
     /// `(T̂(x) − I) u` at the point of `st` (in cell `cell`). `general` skips the shortcut
-    /// for identity neighbourhoods (for testing it).
+    /// for identity neighbourhoods (for testing it). The one-point statement: the advection
+    /// runs [`Self::apply_lanes`], which tests compare with this lane by lane.
     #[inline]
     pub fn apply(&self, st: &PointStencil, cell: usize, u: [f64; 3], general: bool) -> [f64; 3] {
         if !general && self.quiet[cell] {
@@ -115,54 +119,141 @@ impl Deflection {
                 m[k] += w * t[k];
             }
         });
-        let inv = st.inv_weight_sum_cells();
-        for v in m.iter_mut() {
-            *v *= inv;
-        }
-        [m[0] * u[0] + m[3] * u[1] + m[4] * u[2], m[3] * u[0] + m[1] * u[1] + m[5] * u[2], m[4] * u[0] + m[5] * u[1] + m[2] * u[2]]
+        deflect(m, Some(st.inv_weight_sum_cells()), u)
     }
+    /// [`Self::apply`] at every lane's point (`cells` their cells): each lane's bits are
+    /// those of [`Self::apply`] there.
+    #[inline(always)]
+    pub fn apply_lanes(&self, st: &LaneStencil, cells: [usize; LANES], u: [Lanes; 3], general: bool) -> [Lanes; 3] {
+        let quiet: [bool; LANES] = std::array::from_fn(|l| !general && self.quiet[cells[l]]);
+        if quiet.iter().all(|q| *q) {
+            return [Lanes::default(); 3];
+        }
+        let mut m = [Lanes::splat(0.0); 6];
+        let (sx, sxy) = (self.lattice.shape[0], self.lattice.plane());
+        st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
+            let t = i.map(|i| &self.t_minus_i[i]);
+            for k in 0..6 {
+                m[k] = m[k] + w * Lanes::from_fn(|l| t[l][k]);
+            }
+        });
+        // A quiet lane gets what `apply` returns there (the general code's sums are zeros,
+        // but their sign could differ).
+        deflect(m, st.inv_weight_sum_cells(), u).map(|d| Lanes::from_fn(|l| if quiet[l] { 0.0 } else { d.0[l] }))
+    }
+}
+
+/// `(m · inv) u` (`inv` 1 when `None`) for the symmetric `m` stored as (xx, yy, zz, xy,
+/// xz, yz): the deflection's last step, once for one point and for lanes.
+#[inline(always)]
+fn deflect<T: Real>(m: [T; 6], inv: Option<T>, u: [T; 3]) -> [T; 3] {
+    // `None`: the inverse weight sum is exactly 1, and `v · 1 = v` exactly.
+    let m = inv.map_or(m, |inv| m.map(|v| v * inv));
+    [m[0] * u[0] + m[3] * u[1] + m[4] * u[2], m[3] * u[0] + m[1] * u[1] + m[5] * u[2], m[4] * u[0] + m[5] * u[1] + m[2] * u[2]]
 }
 
 /// Advect all particles through `vel` for `dt`. `deflection = None` is the plain RK3.
 /// `general` forces the general deflection code everywhere (for testing the cheap path).
+///
+/// The particles are advanced [`LANES`] at a time: each stage's stencils, samples and
+/// deflections are computed lane by lane with each lane doing one particle's arithmetic
+/// (so a particle's bits do not depend on its neighbours in the group, nor on the vector
+/// width: `tests/simulation.rs::lane_kernels_are_the_one_particle_rk3_and_g2p`). On x86-64 CPUs with
+/// AVX2 the same code is compiled a second time for them and chosen at run time.
 pub fn advect(p: &mut Particles, vel: &StaggeredVelocity, solids: &CellClasses, dt: f64, deflection: Option<&Deflection>, general: bool) {
     let dims: GridDims = solids.dims;
-    let hi = [dims.nx, dims.ny, dims.nz].map(|n| n as f64 * dims.h);
-    let margin = 1e-9 * dims.h;
-    let sampler = VelocitySampler::new(vel);
-    let grid = StencilGrid::new(&dims);
-    // A stage: the velocity k (with the deflection) and the deflection's acceleration a.
-    let k = |x: [f64; 3]| {
-        let st = grid.at(x);
-        let u = sampler.at(&st);
-        match deflection {
-            None => (u, [0.0; 3]),
+    let rk3 = Rk3 {
+        dims,
+        grid: StencilGrid::new(&dims),
+        sampler: VelocitySampler::new(vel),
+        deflection,
+        accelerate: deflection.is_some_and(|d| d.reading == Reading::Acceleration),
+        general,
+        solids,
+        dt,
+        hi: [dims.nx, dims.ny, dims.nz].map(|n| n as f64 * dims.h),
+        margin: 1e-9 * dims.h,
+    };
+    p.x.par_chunks_mut(PARTICLE_CHUNK).zip(p.v.par_chunks_mut(PARTICLE_CHUNK)).for_each(|(xs, vs)| dispatch(Chunk { rk3: &rk3, xs, vs }));
+}
+
+/// One parallel task's particles (positions `xs`, velocities `vs`), as a lane kernel.
+struct Chunk<'a, 'b> {
+    rk3: &'a Rk3<'a>,
+    xs: &'b mut [[f64; 3]],
+    vs: &'b mut [[f64; 3]],
+}
+
+impl Kernel for Chunk<'_, '_> {
+    #[inline(always)]
+    fn run(self) {
+        self.rk3.groups(self.xs, self.vs)
+    }
+}
+
+/// One advection's constants: the RK3 step of a group of particles.
+struct Rk3<'a> {
+    dims: GridDims,
+    grid: StencilGrid,
+    sampler: VelocitySampler<'a>,
+    deflection: Option<&'a Deflection>,
+    accelerate: bool,
+    general: bool,
+    solids: &'a CellClasses,
+    dt: f64,
+    hi: [f64; 3],
+    margin: f64,
+}
+
+impl Rk3<'_> {
+    /// Every particle of `xs` (positions) and `vs` (velocities), [`LANES`] at a time; the
+    /// last group is padded with copies of its last particle (their results are dropped).
+    #[inline(always)]
+    fn groups(&self, xs: &mut [[f64; 3]], vs: &mut [[f64; 3]]) {
+        for (xg, vg) in xs.chunks_mut(LANES).zip(vs.chunks_mut(LANES)) {
+            self.step(xg, vg);
+        }
+    }
+    /// A stage: per lane, the velocity `k` (with the deflection) and the deflection's
+    /// acceleration `a` at `x`.
+    #[inline(always)]
+    fn stage(&self, x: [Lanes; 3]) -> ([Lanes; 3], [Lanes; 3]) {
+        let st = self.grid.at_lanes(x);
+        let u = self.sampler.at_lanes(&st);
+        match self.deflection {
+            None => (u, [Lanes::default(); 3]),
             Some(d) => {
-                let du = d.apply(&st, st.cell(&dims), u, general);
+                let du = d.apply_lanes(&st, st.cells(&self.dims), u, self.general);
+                let dt = Lanes::splat(self.dt);
                 ([u[0] + dt * du[0], u[1] + dt * du[1], u[2] + dt * du[2]], du)
             }
         }
-    };
-    let accelerate = deflection.is_some_and(|d| d.reading == Reading::Acceleration);
-    let add = |x: [f64; 3], s: f64, v: [f64; 3]| [x[0] + s * v[0], x[1] + s * v[1], x[2] + s * v[2]];
-    p.x.par_chunks_mut(PARTICLE_CHUNK).zip(p.v.par_chunks_mut(PARTICLE_CHUNK)).for_each(|(xs, vs)| {
-        for (x, v) in xs.iter_mut().zip(vs.iter_mut()) {
-            let x0 = *x;
-            let (k1, a1) = k(x0);
-            let (k2, a2) = k(add(x0, 0.5 * dt, k1));
-            let (k3, a3) = k(add(x0, 0.75 * dt, k2));
-            if accelerate {
+    }
+    /// Ralston's RK3 step of a group of up to [`LANES`] particles (positions `xg`,
+    /// velocities `vg`): per lane, one particle's arithmetic.
+    #[inline(always)]
+    fn step(&self, xg: &mut [[f64; 3]], vg: &mut [[f64; 3]]) {
+        let (dt, s) = (self.dt, Lanes::splat);
+        let add = |x: [Lanes; 3], h: f64, v: [Lanes; 3]| [0, 1, 2].map(|d| x[d] + s(h) * v[d]);
+        let x0 = lane_group(xg);
+        let (k1, a1) = self.stage(x0);
+        let (k2, a2) = self.stage(add(x0, 0.5 * dt, k1));
+        let (k3, a3) = self.stage(add(x0, 0.75 * dt, k2));
+        let rk = |k1: Lanes, k2: Lanes, k3: Lanes| s(dt) * (s(2.0 / 9.0) * k1 + s(3.0 / 9.0) * k2 + s(4.0 / 9.0) * k3);
+        if self.accelerate {
+            let dv = [0, 1, 2].map(|d| rk(a1[d], a2[d], a3[d]));
+            for (l, v) in vg.iter_mut().enumerate() {
                 for d in 0..3 {
-                    v[d] += dt * (2.0 / 9.0 * a1[d] + 3.0 / 9.0 * a2[d] + 4.0 / 9.0 * a3[d]);
+                    v[d] += dv[d].0[l];
                 }
             }
-            let mut x1 = [0, 1, 2].map(|d| x0[d] + dt * (2.0 / 9.0 * k1[d] + 3.0 / 9.0 * k2[d] + 4.0 / 9.0 * k3[d]));
-            for d in 0..3 {
-                x1[d] = x1[d].clamp(margin, hi[d] - margin);
-            }
-            if solids.get(cell_of(x1, dims.h)) != CellClass::Solid && x1.iter().all(|v| v.is_finite()) {
+        }
+        let x1 = [0, 1, 2].map(|d| x0[d] + rk(k1[d], k2[d], k3[d]));
+        for (l, x) in xg.iter_mut().enumerate() {
+            let x1 = [0, 1, 2].map(|d| x1[d].0[l].clamp(self.margin, self.hi[d] - self.margin));
+            if self.solids.get(cell_of(x1, self.dims.h)) != CellClass::Solid && x1.iter().all(|v| v.is_finite()) {
                 *x = x1;
             }
         }
-    });
+    }
 }

@@ -30,8 +30,9 @@
 //! 17.9 / 16.8 → 16.1 / 15.1 ms, face + edge 5.3 scene 2.67 → 2.51 ms.)
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
+use tflip_grid::lanes::{dispatch, Kernel};
 use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
-use tflip_grid::{Axis, GridDims, PointStencil, StaggeredVelocity, StencilGrid};
+use tflip_grid::{Axis, GridDims, LaneStencil, Lanes, PointStencil, Real, StaggeredVelocity, StencilGrid, LANES};
 
 /// One accumulation lattice of P2G: the lattice and up to two of the components it stores
 /// (one for a face lattice, two for an edge lattice; the corner lattice's three are two jobs,
@@ -267,6 +268,14 @@ impl Part<'_> {
     unsafe fn at<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &PointStencil) -> f64 {
         unsafe { st.interpolate_on_unchecked::<HX, HY, HZ>(self.0) }
     }
+    /// [`Self::at`] of every lane of `st`.
+    ///
+    /// # Safety
+    /// As [`Self::at`], for the grid `st` was built for.
+    #[inline(always)]
+    unsafe fn at_lanes<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &LaneStencil) -> Lanes {
+        unsafe { st.interpolate_on_unchecked::<HX, HY, HZ>(self.0) }
+    }
 }
 
 /// Samples a staggered velocity (any layout) at points, one [`PointStencil`] per point shared
@@ -351,6 +360,39 @@ impl<'a> VelocitySampler<'a> {
     }
 }
 
+impl VelocitySampler<'_> {
+    /// [`Self::at`] of every lane of `st`: each lane's bits are those of [`Self::at`] at its
+    /// point.
+    #[inline(always)]
+    pub fn at_lanes(&self, st: &LaneStencil) -> [Lanes; 3] {
+        let (g, n) = (st.grid(), self.dims.n());
+        assert!(g[0] == n[0] && g[1] == n[1] && g[2] == n[2], "velocity sampler: a point stencil of a {g:?} grid on a {n:?} one");
+        // SAFETY: as in `at`.
+        let [fx, fy, fz] = &self.faces;
+        let u = unsafe { [fx.at_lanes::<0, 1, 1>(st), fy.at_lanes::<1, 0, 1>(st), fz.at_lanes::<1, 1, 0>(st)] };
+        if self.layout == Layout::Faces {
+            return u;
+        }
+        let e = &self.edges;
+        let mut s = unsafe {
+            [
+                u[0] + e[2].at_lanes::<0, 1, 0>(st) + e[4].at_lanes::<0, 0, 1>(st),
+                u[1] + e[0].at_lanes::<1, 0, 0>(st) + e[5].at_lanes::<0, 0, 1>(st),
+                u[2] + e[1].at_lanes::<1, 0, 0>(st) + e[3].at_lanes::<0, 1, 0>(st),
+            ]
+        };
+        let inv = if self.layout == Layout::FacesEdgesCorners {
+            for (a, c) in self.corners.iter().enumerate() {
+                s[a] = s[a] + unsafe { c.at_lanes::<0, 0, 0>(st) };
+            }
+            0.25
+        } else {
+            1.0 / 3.0
+        };
+        s.map(|v| v * Lanes::splat(inv))
+    }
+}
+
 /// Velocity at a point (m/s).
 pub fn sample_velocity(vel: &StaggeredVelocity, x: [f64; 3]) -> [f64; 3] {
     let s = VelocitySampler::new(vel);
@@ -373,14 +415,40 @@ pub fn grid_to_particles(p: &mut Particles, new: &StaggeredVelocity, saved: &Sta
         let (n, old) = (new.component(c.storage), saved.component(c.storage));
         w.component_mut(c.storage).par_iter_mut().zip(n.par_iter().zip(old.par_iter())).for_each(|(u, (n, o))| *u = n - (1.0 - alpha) * o);
     }
-    let sw = VelocitySampler::new(&w);
-    let grid = StencilGrid::new(&dims);
-    p.v.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(vs, xs)| {
-        for (v, x) in vs.iter_mut().zip(xs) {
-            let iw = sw.at(&grid.at(*x));
-            for d in 0..3 {
-                v[d] = (1.0 - alpha) * v[d] + iw[d];
+    let (sampler, grid) = (VelocitySampler::new(&w), StencilGrid::new(&dims));
+    p.v.par_chunks_mut(PARTICLE_CHUNK)
+        .zip(p.x.par_chunks(PARTICLE_CHUNK))
+        .for_each(|(vs, xs)| dispatch(G2pChunk { sampler: &sampler, grid, alpha, vs, xs }));
+}
+
+/// One parallel task's particles for G2P, as a lane kernel: [`LANES`] particles at a time,
+/// each lane with its particle's bits.
+struct G2pChunk<'a, 'b> {
+    sampler: &'a VelocitySampler<'a>,
+    grid: StencilGrid,
+    alpha: f64,
+    vs: &'b mut [[f64; 3]],
+    xs: &'b [[f64; 3]],
+}
+
+impl Kernel for G2pChunk<'_, '_> {
+    #[inline(always)]
+    fn run(self) {
+        for (vg, xg) in self.vs.chunks_mut(LANES).zip(self.xs.chunks(LANES)) {
+            let iw = self.sampler.at_lanes(&self.grid.at_lanes(lane_group(xg)));
+            for (l, v) in vg.iter_mut().enumerate() {
+                for d in 0..3 {
+                    v[d] = (1.0 - self.alpha) * v[d] + iw[d].0[l];
+                }
             }
         }
-    });
+    }
+}
+
+/// The group of up to [`LANES`] particles' vectors `g`, one [`Lanes`] per axis: the missing
+/// lanes repeat the last particle (their results are dropped).
+#[inline(always)]
+pub(crate) fn lane_group(g: &[[f64; 3]]) -> [Lanes; 3] {
+    let last = g.len() - 1;
+    [0, 1, 2].map(|d| Lanes::from_fn(|l| g[l.min(last)][d]))
 }
