@@ -546,6 +546,46 @@ fn trilinear_sum<T: Real>(w: [[T; 2]; 3], inv: Option<[T; 3]>, at: impl Fn(usize
     }
 }
 
+/// What reads a lattice at one point ([`PointStencil`], values `f64`) or at a group of
+/// [`LANES`] points ([`LaneStencil`], values [`Lanes`]): the velocity sampler is written once
+/// over it.
+pub trait Stencil {
+    type Value: Real;
+    /// Cells per axis of the grid the stencil was built for.
+    fn grid(&self) -> [usize; 3];
+    /// The interpolation on a lattice with offsets `(HX, HY, HZ)`, unchecked.
+    ///
+    /// # Safety
+    /// As [`PointStencil::interpolate_on_unchecked`].
+    unsafe fn interpolate_on_unchecked<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> Self::Value;
+}
+
+impl Stencil for PointStencil {
+    type Value = f64;
+    #[inline(always)]
+    fn grid(&self) -> [usize; 3] {
+        self.grid
+    }
+    #[inline(always)]
+    unsafe fn interpolate_on_unchecked<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> f64 {
+        // SAFETY: the caller's contract.
+        unsafe { PointStencil::interpolate_on_unchecked::<HX, HY, HZ>(self, v) }
+    }
+}
+
+impl Stencil for LaneStencil {
+    type Value = Lanes;
+    #[inline(always)]
+    fn grid(&self) -> [usize; 3] {
+        self.grid
+    }
+    #[inline(always)]
+    unsafe fn interpolate_on_unchecked<const HX: usize, const HY: usize, const HZ: usize>(&self, v: LatticeValues) -> Lanes {
+        // SAFETY: the caller's contract.
+        unsafe { LaneStencil::interpolate_on_unchecked::<HX, HY, HZ>(self, v) }
+    }
+}
+
 /// The [`PointStencil`]s of [`LANES`] points, stored lane by lane (one array per field, a
 /// lane per point): the particle kernels interpolate the group's points on a lattice in one
 /// pass, each lane with its point's weights and samples.

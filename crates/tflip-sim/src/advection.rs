@@ -219,7 +219,7 @@ impl Rk3<'_> {
     #[inline(always)]
     fn stage(&self, x: [Lanes; 3]) -> ([Lanes; 3], [Lanes; 3]) {
         let st = self.grid.at_lanes(x);
-        let u = self.sampler.at_lanes(&st);
+        let u = self.sampler.at(&st);
         match self.deflection {
             None => (u, [Lanes::default(); 3]),
             Some(d) => {

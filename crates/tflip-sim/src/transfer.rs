@@ -32,7 +32,7 @@ use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
 use tflip_grid::lanes::{dispatch, Kernel};
 use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
-use tflip_grid::{Axis, GridDims, LaneStencil, Lanes, PointStencil, Real, StaggeredVelocity, StencilGrid, LANES};
+use tflip_grid::{Axis, GridDims, Lanes, PointStencil, Real, StaggeredVelocity, Stencil, StencilGrid, LANES};
 
 /// One accumulation lattice of P2G: the lattice and up to two of the components it stores
 /// (one for a face lattice, two for an edge lattice; the corner lattice's three are two jobs,
@@ -258,22 +258,15 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
 struct Part<'a>(LatticeValues<'a>);
 
 impl Part<'_> {
-    /// The interpolation at `st` on a lattice with offsets `(HX, HY, HZ)`.
+    /// The interpolation at `st` (a point or a group) on a lattice with offsets
+    /// `(HX, HY, HZ)`.
     ///
     /// # Safety
     /// The part is the `(HX, HY, HZ)` lattice of the grid `st` was built for
     /// ([`PointStencil::interpolate_on_unchecked`]); [`VelocitySampler::new`] checks the
-    /// lattices once and [`VelocitySampler::at`] the stencil's grid once per point.
+    /// lattices once and [`VelocitySampler::at`] the stencil's grid once per point or group.
     #[inline(always)]
-    unsafe fn at<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &PointStencil) -> f64 {
-        unsafe { st.interpolate_on_unchecked::<HX, HY, HZ>(self.0) }
-    }
-    /// [`Self::at`] of every lane of `st`.
-    ///
-    /// # Safety
-    /// As [`Self::at`], for the grid `st` was built for.
-    #[inline(always)]
-    unsafe fn at_lanes<const HX: usize, const HY: usize, const HZ: usize>(&self, st: &LaneStencil) -> Lanes {
+    unsafe fn at<const HX: usize, const HY: usize, const HZ: usize, S: Stencil>(&self, st: &S) -> S::Value {
         unsafe { st.interpolate_on_unchecked::<HX, HY, HZ>(self.0) }
     }
 }
@@ -319,13 +312,13 @@ impl<'a> VelocitySampler<'a> {
     pub fn dims(&self) -> &GridDims {
         &self.dims
     }
-    /// Velocity at the point of `st` (m/s): per component the face interpolation, or the mean
-    /// of the face, the two edge and (27-point) the corner interpolations, summed in that
-    /// order.
+    /// Velocity at the point of `st` (m/s), or at each point of a group ([`LaneStencil`]):
+    /// per component the face interpolation, or the mean of the face, the two edge and
+    /// (27-point) the corner interpolations, summed in that order.
     ///
     /// Panics if `st` was built for another grid.
     #[inline(always)]
-    pub fn at(&self, st: &PointStencil) -> [f64; 3] {
+    pub fn at<S: Stencil>(&self, st: &S) -> [S::Value; 3] {
         // Compared axis by axis: the stencil was just stored, and the whole-array compare
         // loaded it as one 16-byte vector from its three 8-byte stores, which cannot be
         // store-forwarded (the profile's hottest instruction in advection and G2P sat just
@@ -335,61 +328,28 @@ impl<'a> VelocitySampler<'a> {
         // SAFETY (every `at` below): each part is the lattice of `self.dims` with the offsets
         // named (checked in `new`), and `st` was built for that grid (checked above).
         let [fx, fy, fz] = &self.faces;
-        let u = unsafe { [fx.at::<0, 1, 1>(st), fy.at::<1, 0, 1>(st), fz.at::<1, 1, 0>(st)] };
+        let u = unsafe { [fx.at::<0, 1, 1, S>(st), fy.at::<1, 0, 1, S>(st), fz.at::<1, 1, 0, S>(st)] };
         if self.layout == Layout::Faces {
             return u;
         }
         let e = &self.edges;
         let mut s = unsafe {
             [
-                u[0] + e[2].at::<0, 1, 0>(st) + e[4].at::<0, 0, 1>(st),
-                u[1] + e[0].at::<1, 0, 0>(st) + e[5].at::<0, 0, 1>(st),
-                u[2] + e[1].at::<1, 0, 0>(st) + e[3].at::<0, 1, 0>(st),
+                u[0] + e[2].at::<0, 1, 0, S>(st) + e[4].at::<0, 0, 1, S>(st),
+                u[1] + e[0].at::<1, 0, 0, S>(st) + e[5].at::<0, 0, 1, S>(st),
+                u[2] + e[1].at::<1, 0, 0, S>(st) + e[3].at::<0, 1, 0, S>(st),
             ]
         };
         // The mean is a multiply: a division here was the loop's longest latency.
         let inv = if self.layout == Layout::FacesEdgesCorners {
             for (a, c) in self.corners.iter().enumerate() {
-                s[a] += unsafe { c.at::<0, 0, 0>(st) };
+                s[a] = s[a] + unsafe { c.at::<0, 0, 0, S>(st) };
             }
             0.25
         } else {
             1.0 / 3.0
         };
-        s.map(|v| v * inv)
-    }
-}
-
-impl VelocitySampler<'_> {
-    /// [`Self::at`] of every lane of `st`: each lane's bits are those of [`Self::at`] at its
-    /// point.
-    #[inline(always)]
-    pub fn at_lanes(&self, st: &LaneStencil) -> [Lanes; 3] {
-        let (g, n) = (st.grid(), self.dims.n());
-        assert!(g[0] == n[0] && g[1] == n[1] && g[2] == n[2], "velocity sampler: a point stencil of a {g:?} grid on a {n:?} one");
-        // SAFETY: as in `at`.
-        let [fx, fy, fz] = &self.faces;
-        let u = unsafe { [fx.at_lanes::<0, 1, 1>(st), fy.at_lanes::<1, 0, 1>(st), fz.at_lanes::<1, 1, 0>(st)] };
-        if self.layout == Layout::Faces {
-            return u;
-        }
-        let e = &self.edges;
-        let mut s = unsafe {
-            [
-                u[0] + e[2].at_lanes::<0, 1, 0>(st) + e[4].at_lanes::<0, 0, 1>(st),
-                u[1] + e[0].at_lanes::<1, 0, 0>(st) + e[5].at_lanes::<0, 0, 1>(st),
-                u[2] + e[1].at_lanes::<1, 0, 0>(st) + e[3].at_lanes::<0, 1, 0>(st),
-            ]
-        };
-        let inv = if self.layout == Layout::FacesEdgesCorners {
-            for (a, c) in self.corners.iter().enumerate() {
-                s[a] = s[a] + unsafe { c.at_lanes::<0, 0, 0>(st) };
-            }
-            0.25
-        } else {
-            1.0 / 3.0
-        };
-        s.map(|v| v * Lanes::splat(inv))
+        s.map(|v| v * S::Value::splat(inv))
     }
 }
 
@@ -435,7 +395,7 @@ impl Kernel for G2pChunk<'_, '_> {
     #[inline(always)]
     fn run(self) {
         for (vg, xg) in self.vs.chunks_mut(LANES).zip(self.xs.chunks(LANES)) {
-            let iw = self.sampler.at_lanes(&self.grid.at_lanes(lane_group(xg)));
+            let iw = self.sampler.at(&self.grid.at_lanes(lane_group(xg)));
             for (l, v) in vg.iter_mut().enumerate() {
                 for d in 0..3 {
                     v[d] = (1.0 - self.alpha) * v[d] + iw[d].0[l];
