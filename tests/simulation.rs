@@ -496,7 +496,7 @@ fn lane_kernels_are_the_one_particle_rk3_and_g2p() {
         let v = [0; 3].map(|_| 4.0 * unit() - 2.0);
         p.push(x, v);
     }
-    for far in [1e12, -1e12, f64::NAN, f64::INFINITY] {
+    for far in [1e12, -1e12, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         p.push([0.3, far, 0.4], [0.1, 0.2, 0.3]);
     }
     if p.len().is_multiple_of(tflip::grid::LANES) {

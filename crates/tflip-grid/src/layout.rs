@@ -292,11 +292,17 @@ pub struct PointStencil {
 pub struct StencilGrid {
     n: [usize; 3],
     inv_h: f64,
+    /// Whether the lanes' 32-bit sample indices hold every lattice of this grid
+    /// ([`Self::at_lanes`]).
+    lanes_fit: bool,
 }
 
 impl StencilGrid {
     pub fn new(dims: &GridDims) -> Self {
-        StencilGrid { n: dims.n(), inv_h: 1.0 / dims.h }
+        let n = dims.n();
+        let [a, b, c] = n.map(|n| n as u64 + 1);
+        let lanes_fit = a * b * c <= u32::MAX as u64 && n.iter().all(|&n| (n as f64) < LANE_COORD_MAX);
+        StencilGrid { n, inv_h: 1.0 / dims.h, lanes_fit }
     }
     /// The stencil of the point `x` (m).
     #[inline(always)]
@@ -309,7 +315,7 @@ impl StencilGrid {
             let s0 = x[d] * inv_h;
             let i0 = floor_i64(s0);
             let s1 = s0 - 0.5;
-            let i1 = if s0 - i0 as f64 >= 0.5 { i0 } else { i0 - 1 };
+            let i1 = if s0 - i0 as f64 >= 0.5 { i0 } else { i0.saturating_sub(1) }; // i64::MIN at −∞
             axes[d][0] = AxisWeights::of(s0, i0, n[d] as i64);
             axes[d][1] = AxisWeights::of(s1, i1, n[d] as i64 - 1);
         }
@@ -608,19 +614,13 @@ pub struct LaneStencil {
 const LANE_COORD_MAX: f64 = (1u64 << 30) as f64;
 
 impl StencilGrid {
-    /// Whether the lanes' 32-bit sample indices hold every lattice of this grid.
-    #[inline(always)]
-    fn lanes_fit(&self) -> bool {
-        let [a, b, c] = self.n.map(|n| n as u64 + 1);
-        a * b * c <= u32::MAX as u64 && self.n.iter().all(|&n| (n as f64) < LANE_COORD_MAX)
-    }
     /// The stencils of `xs` (m): per lane, the weights and indices [`Self::at`] gives that
-    /// point (`layout::tests::lane_stencils_are_the_point_stencils` compares them). Computed lane by lane in the vector
-    /// registers; a group with a point far outside the grid (or not finite) is made point by
-    /// point through [`Self::at`] instead.
+    /// point (`layout::tests::lane_stencils_are_the_point_stencils` compares them).
+    /// Computed lane by lane in the vector registers; a group with a point far outside the
+    /// grid (or not finite) is made point by point through [`Self::at`] instead.
     #[inline(always)]
     pub fn at_lanes(&self, xs: [Lanes; 3]) -> LaneStencil {
-        assert!(self.lanes_fit(), "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);
+        assert!(self.lanes_fit, "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);
         let mut st = LaneStencil {
             first: [[[0; LANES]; 2]; 3],
             step: [[[1; LANES]; 2]; 3],
@@ -1038,7 +1038,7 @@ mod tests {
                 })
             }));
         }
-        for far in [1e12, -1e12, f64::NAN, f64::INFINITY] {
+        for far in [1e12, -1e12, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             groups.push([[0.3, 0.4, 0.5], [far, 0.2, 0.2], [0.7, 0.3, 0.9], [0.1, 0.1, 0.1]]);
         }
         let mut paths = [0; 2];
