@@ -484,13 +484,8 @@ fn lane_kernels_are_the_one_particle_rk3_and_g2p() {
     let (d, dt) = (s.solids.dims, s.dt);
     let hi = [d.nx, d.ny, d.nz].map(|n| n as f64 * d.h);
     let mut p = s.particles.clone();
-    let mut seed = 0x2545_f491_4f6c_dd1du64;
-    let mut unit = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = tflip::sim::rng::Rng::new(0x2545_f491_4f6c_dd1d);
+    let mut unit = || rng.uniform();
     for _ in 0..1500 {
         let x = hi.map(|h| (-0.05 + 1.1 * unit()) * h);
         let v = [0; 3].map(|_| 4.0 * unit() - 2.0);

@@ -651,14 +651,8 @@ impl StencilGrid {
                 st.interior = false;
                 // Near a wall: `AxisWeights::of`'s general rule, point by point.
                 for l in 0..LANES {
-                    let a = [AxisWeights::of(s0[l], i0[l] as i64, n as i64), AxisWeights::of(s1[l], i1[l] as i64, n as i64 - 1)];
-                    for h in 0..2 {
-                        st.first[d][h][l] = a[h].idx[0] as u32;
-                        st.step[d][h][l] = (a[h].idx[1] - a[h].idx[0]) as u32;
-                        st.w[d][h][0].0[l] = a[h].w[0];
-                        st.w[d][h][1].0[l] = a[h].w[1];
-                        st.inv[d][h].0[l] = a[h].inv;
-                    }
+                    st.set(d, 0, l, &AxisWeights::of(s0[l], i0[l] as i64, n as i64));
+                    st.set(d, 1, l, &AxisWeights::of(s1[l], i1[l] as i64, n as i64 - 1));
                 }
                 continue;
             }
@@ -685,12 +679,7 @@ impl StencilGrid {
             let st = self.at(xs.map(|x| x.0[l]));
             for d in 0..3 {
                 for h in 0..2 {
-                    let a = &st.axes[d][h];
-                    s.first[d][h][l] = a.idx[0] as u32;
-                    s.step[d][h][l] = (a.idx[1] - a.idx[0]) as u32;
-                    s.w[d][h][0].0[l] = a.w[0];
-                    s.w[d][h][1].0[l] = a.w[1];
-                    s.inv[d][h].0[l] = a.inv;
+                    s.set(d, h, l, &st.axes[d][h]);
                 }
             }
         }
@@ -699,6 +688,16 @@ impl StencilGrid {
 }
 
 impl LaneStencil {
+    /// Lane `l`'s weights along axis `d` for offset `h`: `a`, as the point's stencil holds
+    /// them.
+    #[inline(always)]
+    fn set(&mut self, d: usize, h: usize, l: usize, a: &AxisWeights) {
+        self.first[d][h][l] = a.idx[0] as u32;
+        self.step[d][h][l] = (a.idx[1] - a.idx[0]) as u32;
+        self.w[d][h][0].0[l] = a.w[0];
+        self.w[d][h][1].0[l] = a.w[1];
+        self.inv[d][h].0[l] = a.inv;
+    }
     /// Cells per axis of the grid the stencils were built for.
     #[inline(always)]
     pub fn grid(&self) -> [usize; 3] {
