@@ -575,3 +575,82 @@ fn lane_kernels_are_the_one_particle_rk3_and_g2p() {
     }
     set_simd(Simd::Auto);
 }
+
+/// P2G (four particles at a time, blocks of planes split between threads by sample rows)
+/// gives the bits of the one-particle statement of eq. 2.44: per sample, the weight sum and
+/// the weighted velocity component summed over the particles in sorted order, samples of
+/// weight 0 skipped, then divided (0 where no particle contributes), the particles taken by
+/// blocks of two cell planes, the even blocks first (P2G's two passes). On scene particles and
+/// on a crowded floor layer (which makes P2G split its block between threads), for every
+/// layout, on 1 and 4 threads, in the AVX2 and the baseline builds.
+#[test]
+fn p2g_is_the_one_particle_accumulation() {
+    use tflip::grid::lanes::{set_simd, Simd};
+    use tflip::grid::layout::velocity_components;
+    use tflip::grid::{Layout, PointStencil, StaggeredVelocity};
+    use tflip::sim::particles::sort_by_cell;
+    use tflip::sim::transfer::particles_to_grid;
+    let mut sim = build(&scene_text("face-edge", FULL, ANISO));
+    run(&mut sim, 3);
+    let d = sim.state.solids.dims;
+    let hi = [d.nx, d.ny, d.nz].map(|n| n as f64 * d.h);
+    let mut p = sim.state.particles.clone();
+    let mut rng = tflip::sim::rng::Rng::new(0x9e37_79b9_7f4a_7c15);
+    for k in 0..6000 {
+        // Two thirds in the lowest block of cell planes (z below 2h), a few past the walls.
+        let z = if k % 3 == 0 { (-0.05 + 1.1 * rng.uniform()) * hi[2] } else { 2.0 * d.h * rng.uniform() };
+        let x = [(-0.05 + 1.1 * rng.uniform()) * hi[0], (-0.05 + 1.1 * rng.uniform()) * hi[1], z];
+        p.push(x, [0; 3].map(|_| 4.0 * rng.uniform() - 2.0));
+    }
+    for far in [1e12, -1e12] {
+        p.push([0.3, far, 0.4], [0.1, 0.2, 0.3]);
+    }
+    let bins = sort_by_cell(&mut p, &d);
+    let bits = |v: &StaggeredVelocity, layout| {
+        velocity_components(&d, layout).iter().flat_map(|c| v.component(c.storage).iter().map(|u| u.to_bits())).collect::<Vec<_>>()
+    };
+    for layout in [Layout::Faces, Layout::FacesEdges, Layout::FacesEdgesCorners] {
+        let mut want = StaggeredVelocity::zeros(d, layout);
+        for c in velocity_components(&d, layout) {
+            let mut sums = vec![[0.0f64; 2]; c.lattice.len()];
+            // The particles of the even blocks of two cell planes, then of the odd ones, in
+            // sorted order (particles_to_grid's passes): a sample between two blocks takes
+            // its contributions in that order.
+            let plane = d.nx * d.ny;
+            let order = [0, 1]
+                .into_iter()
+                .flat_map(|parity| (0..d.nz).filter(move |z| (z / 2) % 2 == parity))
+                .flat_map(|z| bins.range(z * plane, (z + 1) * plane));
+            for (x, v) in order.map(|i| (&p.x[i], &p.v[i])) {
+                PointStencil::new(&d, *x).block(&c.lattice).for_each(|i, w| {
+                    if w != 0.0 {
+                        sums[i][0] += w;
+                        sums[i][1] += w * v[c.comp.index()];
+                    }
+                });
+            }
+            for (u, s) in want.component_mut(c.storage).iter_mut().zip(&sums) {
+                *u = if s[0] > 0.0 { s[1] / s[0] } else { 0.0 };
+            }
+        }
+        for threads in [1, 4] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            for simd in [Simd::Auto, Simd::Baseline] {
+                set_simd(simd);
+                let got = pool.install(|| particles_to_grid(&d, &p, &bins, layout));
+                let (g, w) = (bits(&got, layout), bits(&want, layout));
+                let bad: Vec<usize> = (0..g.len()).filter(|&i| g[i] != w[i]).collect();
+                assert!(
+                    bad.is_empty(),
+                    "{layout:?}, {threads} threads, {simd:?}: {} of {} differ, first {:?} {} vs {}",
+                    bad.len(),
+                    g.len(),
+                    bad.first(),
+                    f64::from_bits(g[bad[0]]),
+                    f64::from_bits(w[bad[0]])
+                );
+            }
+            set_simd(Simd::Auto);
+        }
+    }
+}

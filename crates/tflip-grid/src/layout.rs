@@ -631,9 +631,20 @@ impl StencilGrid {
         };
         for d in 0..3 {
             let s0: [f64; LANES] = (xs[d] * Lanes::splat(self.inv_h)).0;
-            // NaN fails the comparison: such a group takes the point path.
+            // NaN fails the comparison: such a group takes the point path. (Filled in here:
+            // returning another stencil from here, or passing `st` to a function not
+            // inlined, made every group's stencil a memcpy of its 800 bytes, 6 % of a dam
+            // step.)
             if !s0.iter().all(|s| s.abs() < LANE_COORD_MAX) {
-                return self.at_points(xs);
+                st.interior = false;
+                for (l, p) in self.at_points(xs).iter().enumerate() {
+                    for d in 0..3 {
+                        for h in 0..2 {
+                            st.set(d, h, l, &p.axes[d][h]);
+                        }
+                    }
+                }
+                return st;
             }
             // `floor_i64` in 32 bits (exact below LANE_COORD_MAX).
             let i0: [i32; LANES] = std::array::from_fn(|l| {
@@ -664,26 +675,10 @@ impl StencilGrid {
         }
         st
     }
-    /// [`Self::at_lanes`] through [`Self::at`], point by point.
+    /// The stencils of the points of `xs`, through [`Self::at`].
     #[cold]
-    fn at_points(&self, xs: [Lanes; 3]) -> LaneStencil {
-        let mut s = LaneStencil {
-            first: [[[0; LANES]; 2]; 3],
-            step: [[[0; LANES]; 2]; 3],
-            w: [[[Lanes::default(); 2]; 2]; 3],
-            inv: [[Lanes::default(); 2]; 3],
-            interior: false,
-            grid: self.n,
-        };
-        for l in 0..LANES {
-            let st = self.at(xs.map(|x| x.0[l]));
-            for d in 0..3 {
-                for h in 0..2 {
-                    s.set(d, h, l, &st.axes[d][h]);
-                }
-            }
-        }
-        s
+    fn at_points(&self, xs: [Lanes; 3]) -> [PointStencil; LANES] {
+        std::array::from_fn(|l| self.at(xs.map(|x| x.0[l])))
     }
 }
 
@@ -717,18 +712,56 @@ impl LaneStencil {
     /// lattices).
     #[inline(always)]
     fn blocks<const HX: usize, const HY: usize, const HZ: usize>(&self, sx: usize, sxy: usize) -> [[u32; LANES]; 4] {
+        self.blocks_at([HX, HY, HZ], sx, sxy)
+    }
+    /// [`Self::blocks`] with the offsets `h` known at run time.
+    #[inline(always)]
+    fn blocks_at(&self, [hx, hy, hz]: [usize; 3], sx: usize, sxy: usize) -> [[u32; LANES]; 4] {
         let (sx, sxy) = (sx as u32, sxy as u32);
         [
-            std::array::from_fn(|l| self.first[0][HX][l] + self.first[1][HY][l] * sx + self.first[2][HZ][l] * sxy),
-            self.step[0][HX],
-            self.step[1][HY].map(|s| s * sx),
-            self.step[2][HZ].map(|s| s * sxy),
+            std::array::from_fn(|l| self.first[0][hx][l] + self.first[1][hy][l] * sx + self.first[2][hz][l] * sxy),
+            self.step[0][hx],
+            self.step[1][hy].map(|s| s * sx),
+            self.step[2][hz].map(|s| s * sxy),
         ]
     }
     /// The weights of the 2×2×2 block with offsets `(HX, HY, HZ)`.
     #[inline(always)]
     fn weights<const HX: usize, const HY: usize, const HZ: usize>(&self) -> [[Lanes; 2]; 3] {
         [self.w[0][HX], self.w[1][HY], self.w[2][HZ]]
+    }
+    /// [`PointStencil::block`] of every lane.
+    #[inline(always)]
+    pub fn block(&self, l: &Lattice) -> LaneBlock {
+        self.block_clipped(l, None)
+    }
+    /// [`PointStencil::block_in_rows`] of every lane: weight 0 on the samples whose y index
+    /// lies outside `rows`.
+    #[inline(always)]
+    pub fn block_in_rows(&self, l: &Lattice, rows: &std::ops::Range<usize>) -> LaneBlock {
+        self.block_clipped(l, Some(rows))
+    }
+    #[inline(always)]
+    fn block_clipped(&self, l: &Lattice, rows: Option<&std::ops::Range<usize>>) -> LaneBlock {
+        let h = l.half.map(usize::from);
+        let [first, dx, dy, dz] = self.blocks_at(h, l.shape[0], l.plane());
+        let [wx, mut wy, wz] = [self.w[0][h[0]], self.w[1][h[1]], self.w[2][h[2]]];
+        if let Some(rows) = rows {
+            for (k, wy) in wy.iter_mut().enumerate() {
+                for ln in 0..LANES {
+                    let y = self.first[1][h[1]][ln] + k as u32 * self.step[1][h[1]][ln];
+                    if !rows.contains(&(y as usize)) {
+                        wy.0[ln] = 0.0;
+                    }
+                }
+            }
+        }
+        // `Block::for_each`'s order and products.
+        let w = std::array::from_fn(|s| {
+            let (kx, ky, kz) = (s & 1, (s >> 1) & 1, s >> 2);
+            wx[kx] * (wy[ky] * wz[kz])
+        });
+        LaneBlock { first, step: [dx, dy, dz], w }
     }
     /// [`PointStencil::interpolate_on_unchecked`] of every lane: the same bits per lane.
     ///
@@ -783,6 +816,43 @@ impl LaneStencil {
     #[inline(always)]
     pub fn inv_weight_sum_cells(&self) -> Option<Lanes> {
         (!self.interior).then(|| self.inv[0][1] * self.inv[1][1] * self.inv[2][1])
+    }
+}
+
+/// The 2×2×2 blocks of a group's points on one lattice ([`LaneStencil::block`]): per lane,
+/// [`Block`]'s addressing, and the 8 samples' weights as lanes, in [`Block::for_each`]'s order
+/// (z slowest, then y, x fastest) and each computed as it computes it. Its fields are
+/// private: a lane block comes only from a [`LaneStencil`], whose indices lie in its
+/// lattice, so every sample it gives lies in `first(l) ..= last(l)`.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneBlock {
+    first: [u32; LANES],
+    /// Along x, y, z.
+    step: [[u32; LANES]; 3],
+    w: [Lanes; 8],
+}
+
+impl LaneBlock {
+    /// Lane `l`'s first sample (its smallest index).
+    #[inline(always)]
+    pub fn first(&self, l: usize) -> usize {
+        self.first[l] as usize
+    }
+    /// Lane `l`'s last sample (its largest index).
+    #[inline(always)]
+    pub fn last(&self, l: usize) -> usize {
+        (self.first[l] + self.step[0][l] + self.step[1][l] + self.step[2][l]) as usize
+    }
+    /// Lane `l`'s 8 samples minus its first one, in the weights' order.
+    #[inline(always)]
+    pub fn offsets(&self, l: usize) -> [usize; 8] {
+        let [dx, dy, dz] = self.step.map(|s| s[l] as usize);
+        std::array::from_fn(|s| (s & 1) * dx + ((s >> 1) & 1) * dy + (s >> 2) * dz)
+    }
+    /// The 8 samples' weights, lane by lane.
+    #[inline(always)]
+    pub fn weights(&self) -> &[Lanes; 8] {
+        &self.w
     }
 }
 
@@ -1087,6 +1157,19 @@ mod tests {
                 };
                 assert_eq!(got.0.map(f64::to_bits), want.map(f64::to_bits), "group {gi} on {l:?}: {g:?}");
                 assert_eq!(visits, point_visits, "group {gi} on {l:?}: visited samples");
+                // P2G's blocks, whole and clipped to sample rows.
+                for rows in [None, Some(1..3), Some(0..1), Some(2..usize::MAX)] {
+                    let lb = rows.as_ref().map_or_else(|| lanes.block(&l), |r| lanes.block_in_rows(&l, r));
+                    for (j, p) in points.iter().enumerate() {
+                        let pb = rows.as_ref().map_or_else(|| p.block(&l), |r| p.block_in_rows(&l, r));
+                        let mut pv = vec![];
+                        pb.for_each(|i, w| pv.push((i, w.to_bits())));
+                        let lv: Vec<(usize, u64)> =
+                            lb.offsets(j).iter().zip(lb.weights()).map(|(o, w)| (lb.first(j) + o, w.0[j].to_bits())).collect();
+                        assert_eq!(lv, pv, "group {gi} lane {j} on {l:?}, rows {rows:?}: block");
+                        assert_eq!((lb.first(j), lb.last(j)), (pb.first(), pb.last()), "group {gi} lane {j} on {l:?}: block bounds");
+                    }
+                }
             }
             let inv = lanes.inv_weight_sum_cells().map_or([1f64.to_bits(); LANES], |v| v.0.map(f64::to_bits));
             assert_eq!(inv, points.map(|p| p.inv_weight_sum_cells().to_bits()), "group {gi}");

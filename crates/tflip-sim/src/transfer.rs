@@ -25,14 +25,18 @@
 //! the floor) is split by sample rows between threads: the part owning rows `y0..y1` walks
 //! the block's particles of cell rows `y0 − 1 ..= y1`, in sorted order, and writes only its
 //! own rows. Each sample therefore receives its contributions in an order fixed by the
-//! particle order alone — the same bits for any thread count, and no atomics. (The split
+//! particle order alone — the same bits for any thread count, and no atomics
+//! (`tests/simulation.rs::p2g_is_the_one_particle_accumulation` restates that order). The
+//! particles of a task are taken [`LANES`] at a time: one [`LaneStencil`] gives the group's
+//! weights (lane by lane, each particle's own bits), then each particle adds its samples, in
+//! lane order. (The split
 //! replaced one by lattices, which recomputed every particle's stencil per group: pool P2G
 //! 17.9 / 16.8 → 16.1 / 15.1 ms, face + edge 5.3 scene 2.67 → 2.51 ms.)
 use crate::particles::{CellBins, Particles};
 use rayon::prelude::*;
 use tflip_grid::lanes::{dispatch, Kernel};
 use tflip_grid::layout::{velocity_components, ComponentLattice, Lattice, LatticeValues, Layout, Storage};
-use tflip_grid::{Axis, GridDims, Lanes, PointStencil, Real, StaggeredVelocity, Stencil, StencilGrid, LANES};
+use tflip_grid::{Axis, GridDims, LaneStencil, Lanes, PointStencil, Real, StaggeredVelocity, Stencil, StencilGrid, LANES};
 
 /// One accumulation lattice of P2G: the lattice and up to two of the components it stores
 /// (one for a face lattice, two for an edge lattice; the corner lattice's three are two jobs,
@@ -86,41 +90,87 @@ struct Slab {
 unsafe impl Send for Slab {}
 unsafe impl Sync for Slab {}
 
-/// Add one particle's weights on `lattice` to its samples in `a` (sample `idx` at
-/// `a[idx − off]`): the weight sum, then the weighted components `c` (one or two), in the
-/// block's visit order, samples of weight 0 skipped. With `CLIP`, only the samples whose y
-/// index lies in `rows` are written (the others get weight 0, so are skipped).
+/// Add the weights of one group's particles (lanes `0..count`, in lane order) on `lattice`
+/// to their samples in `a` (sample `idx` at `a[idx − off]`): per particle the weight sum,
+/// then the weighted components `c` (one or two), in the block's visit order, samples of
+/// weight 0 skipped. With `CLIP`, only the samples whose y index lies in `rows` are written
+/// (the others get weight 0, so are skipped). Each particle's weights and products are those
+/// of its own [`PointStencil::block`]: the same bits as one particle at a time.
 ///
 /// # Safety
 /// No other thread reads or writes the samples this call writes while it runs (the slab's
 /// memory stays allocated).
 #[inline(always)]
 unsafe fn accumulate<const N: usize, const CLIP: bool>(
-    st: &PointStencil,
+    st: &LaneStencil,
     lattice: &Lattice,
     a: Slab,
     off: usize,
-    c: [f64; N],
+    c: [Lanes; N],
     rows: &std::ops::Range<usize>,
+    count: usize,
 ) {
     let b = if CLIP { st.block_in_rows(lattice, rows) } else { st.block(lattice) };
-    // One bounds check for the 8 samples (this is P2G's innermost loop): every index below is
-    // in `b.first() ..= b.last()`.
-    let first = b.first();
-    assert!(first >= off && b.last() - off < a.len, "P2G: a block outside its slab");
-    let base = unsafe { a.ptr.add(first - off) };
-    b.for_each(|idx, w| {
-        if w != 0.0 {
-            // SAFETY: `idx ∈ first ..= b.last()` (a block's samples, see `Block`), so
-            // `idx − off` is below the slab's length (asserted above); the caller guarantees
-            // no other thread touches this sample.
-            let s = unsafe { &mut *base.add(idx - first) };
-            s[0] += w;
-            for k in 0..N {
-                s[1 + k] += w * c[k];
+    let w = b.weights();
+    let wc: [[Lanes; 8]; N] = std::array::from_fn(|k| w.map(|w| w * c[k]));
+    for l in 0..count {
+        // One bounds check for the 8 samples (this is P2G's innermost loop): every index
+        // below is in `b.first(l) ..= b.last(l)`.
+        let first = b.first(l);
+        assert!(first >= off && b.last(l) - off < a.len, "P2G: a block outside its slab");
+        let base = unsafe { a.ptr.add(first - off) };
+        for (s, o) in b.offsets(l).into_iter().enumerate() {
+            if w[s].0[l] != 0.0 {
+                // SAFETY: `first + o ∈ first ..= b.last(l)` (a block's samples, see
+                // `LaneBlock`), so it lies in the slab (asserted above); the caller
+                // guarantees no other thread touches this sample.
+                let acc = unsafe { &mut *base.add(o) };
+                acc[0] += w[s].0[l];
+                for k in 0..N {
+                    acc[1 + k] += wc[k][s].0[l];
+                }
             }
         }
-    });
+    }
+}
+
+/// One P2G task's particle loop, as a lane kernel: the particles `ranges` (in order, each
+/// range in groups of [`LANES`]) accumulated on the task's jobs.
+struct P2gTask<'a> {
+    grid: StencilGrid,
+    p: &'a Particles,
+    ranges: &'a [std::ops::Range<usize>],
+    kernels: &'a [(Lattice, usize, [usize; 2], bool, Slab)],
+    rows: std::ops::Range<usize>,
+    clip: bool,
+}
+
+impl Kernel for P2gTask<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let rows = &self.rows;
+        for r in self.ranges {
+            for g in r.clone().step_by(LANES) {
+                let count = LANES.min(r.end - g);
+                let st = &self.grid.at_lanes(lane_group(&self.p.x[g..g + count]));
+                let v = lane_group(&self.p.v[g..g + count]);
+                for &(lattice, off, c, two, slab) in self.kernels {
+                    // SAFETY: this task writes the samples of its block's slabs in its rows
+                    // only (`clip`; an unsplit block's one task writes all of them): no
+                    // other task of the pass touches them.
+                    unsafe {
+                        // A face lattice's job has one component: its third sum is never read.
+                        match (two, self.clip) {
+                            (true, true) => accumulate::<2, true>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
+                            (true, false) => accumulate::<2, false>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
+                            (false, true) => accumulate::<1, true>(st, &lattice, slab, off, [v[c[0]]], rows, count),
+                            (false, false) => accumulate::<1, false>(st, &lattice, slab, off, [v[c[0]]], rows, count),
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Particles to the points of `layout`. `p` must be sorted by cell with
@@ -220,25 +270,9 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             // The particles of cell rows `rows.start − 1 ..= rows.end` of each of the block's
             // planes, in order (all of them for an unsplit block).
             let (c0, c1) = (rows.start.saturating_sub(1), rows.end.saturating_add(1).min(ny));
-            let ranges = (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx));
-            for i in ranges.flatten() {
-                let st = grid.at(p.x[i]);
-                let v = p.v[i];
-                for &(lattice, off, c, two, slab) in &kernels {
-                    // SAFETY: this task writes the samples of its block's slabs in its rows
-                    // only (`clip`; an unsplit block's one task writes all of them): no
-                    // other task of the pass touches them.
-                    unsafe {
-                        // A face lattice's job has one component: its third sum is never read.
-                        match (two, clip) {
-                            (true, true) => accumulate::<2, true>(&st, &lattice, slab, off, [v[c[0]], v[c[1]]], &rows),
-                            (true, false) => accumulate::<2, false>(&st, &lattice, slab, off, [v[c[0]], v[c[1]]], &rows),
-                            (false, true) => accumulate::<1, true>(&st, &lattice, slab, off, [v[c[0]]], &rows),
-                            (false, false) => accumulate::<1, false>(&st, &lattice, slab, off, [v[c[0]]], &rows),
-                        }
-                    }
-                }
-            }
+            let ranges: Vec<std::ops::Range<usize>> =
+                (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx)).collect();
+            dispatch(P2gTask { grid, p, ranges: &ranges, kernels: &kernels, rows, clip });
         });
     }
     for (job, a) in jobs.iter().zip(&acc) {
