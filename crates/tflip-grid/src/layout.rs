@@ -631,10 +631,9 @@ impl StencilGrid {
         };
         for d in 0..3 {
             let s0: [f64; LANES] = (xs[d] * Lanes::splat(self.inv_h)).0;
-            // NaN fails the comparison: such a group takes the point path. (Filled in here:
-            // returning another stencil from here, or passing `st` to a function not
-            // inlined, made every group's stencil a memcpy of its 800 bytes, 6 % of a dam
-            // step.)
+            // NaN fails the comparison: such a group takes the point path, filled into `st`
+            // (returning a second stencil from here made the advection and G2P copy every
+            // group's 800-byte stencil out with a memcpy, 6 % of a dam step's profile).
             if !s0.iter().all(|s| s.abs() < LANE_COORD_MAX) {
                 st.interior = false;
                 for (l, p) in self.at_points(xs).iter().enumerate() {
