@@ -637,9 +637,9 @@ impl StencilGrid {
             if !s0.iter().all(|s| s.abs() < LANE_COORD_MAX) {
                 st.interior = false;
                 for (l, p) in self.at_points(xs).iter().enumerate() {
-                    for d in 0..3 {
+                    for a in 0..3 {
                         for h in 0..2 {
-                            st.set(d, h, l, &p.axes[d][h]);
+                            st.set(a, h, l, &p.axes[a][h]);
                         }
                     }
                 }
@@ -727,7 +727,12 @@ impl LaneStencil {
     /// The weights of the 2×2×2 block with offsets `(HX, HY, HZ)`.
     #[inline(always)]
     fn weights<const HX: usize, const HY: usize, const HZ: usize>(&self) -> [[Lanes; 2]; 3] {
-        [self.w[0][HX], self.w[1][HY], self.w[2][HZ]]
+        self.weights_at([HX, HY, HZ])
+    }
+    /// [`Self::weights`] with the offsets `h` known at run time.
+    #[inline(always)]
+    fn weights_at(&self, [hx, hy, hz]: [usize; 3]) -> [[Lanes; 2]; 3] {
+        [self.w[0][hx], self.w[1][hy], self.w[2][hz]]
     }
     /// [`PointStencil::block`] of every lane.
     #[inline(always)]
@@ -743,10 +748,9 @@ impl LaneStencil {
     #[inline(always)]
     fn block_clipped(&self, l: &Lattice, rows: Option<&std::ops::Range<usize>>) -> LaneBlock {
         let h = l.half.map(usize::from);
-        let [first, dx, dy, dz] = self.blocks_at(h, l.shape[0], l.plane());
-        let [wx, mut wy, wz] = [self.w[0][h[0]], self.w[1][h[1]], self.w[2][h[2]]];
+        let mut w = self.weights_at(h);
         if let Some(rows) = rows {
-            for (k, wy) in wy.iter_mut().enumerate() {
+            for (k, wy) in w[1].iter_mut().enumerate() {
                 for ln in 0..LANES {
                     let y = self.first[1][h[1]][ln] + k as u32 * self.step[1][h[1]][ln];
                     if !rows.contains(&(y as usize)) {
@@ -755,12 +759,7 @@ impl LaneStencil {
                 }
             }
         }
-        // `Block::for_each`'s order and products.
-        let w = std::array::from_fn(|s| {
-            let (kx, ky, kz) = (s & 1, (s >> 1) & 1, s >> 2);
-            wx[kx] * (wy[ky] * wz[kz])
-        });
-        LaneBlock { first, step: [dx, dy, dz], w }
+        LaneBlock::of(self.blocks_at(h, l.shape[0], l.plane()), w)
     }
     /// [`PointStencil::interpolate_on_unchecked`] of every lane: the same bits per lane.
     ///
@@ -798,16 +797,9 @@ impl LaneStencil {
         sxy: usize,
         mut f: impl FnMut([usize; LANES], Lanes),
     ) {
-        let [b, dx, dy, dz] = self.blocks::<HX, HY, HZ>(sx, sxy);
-        let [wx, wy, wz] = self.weights::<HX, HY, HZ>();
-        for kz in 0..2 {
-            for ky in 0..2 {
-                let wyz = wy[ky] * wz[kz];
-                for kx in 0..2 {
-                    let (x, y, z) = (kx as u32, ky as u32, kz as u32);
-                    f(std::array::from_fn(|l| (b[l] + x * dx[l] + y * dy[l] + z * dz[l]) as usize), wx[kx] * wyz);
-                }
-            }
+        let b = LaneBlock::of(self.blocks::<HX, HY, HZ>(sx, sxy), self.weights::<HX, HY, HZ>());
+        for s in 0..8 {
+            f(std::array::from_fn(|l| b.first(l) + LaneBlock::offset(b.steps(l), s)), b.w[s]);
         }
     }
     /// [`PointStencil::inv_weight_sum_cells`] of every lane; `None` where it is exactly 1 on
@@ -832,6 +824,27 @@ pub struct LaneBlock {
 }
 
 impl LaneBlock {
+    /// The block with per lane the first sample and the steps `[first, dx, dy, dz]`
+    /// ([`LaneStencil::blocks`]) and the per-axis weights `w`: the 8 weights in
+    /// [`Block::for_each`]'s order, with its products.
+    #[inline(always)]
+    fn of([first, dx, dy, dz]: [[u32; LANES]; 4], [wx, wy, wz]: [[Lanes; 2]; 3]) -> Self {
+        let w = std::array::from_fn(|s| {
+            let (kx, ky, kz) = (s & 1, (s >> 1) & 1, s >> 2);
+            wx[kx] * (wy[ky] * wz[kz])
+        });
+        LaneBlock { first, step: [dx, dy, dz], w }
+    }
+    /// Lane `l`'s steps along x, y, z.
+    #[inline(always)]
+    fn steps(&self, l: usize) -> [usize; 3] {
+        self.step.map(|d| d[l] as usize)
+    }
+    /// Sample `s` (in the weights' order) minus the first one, for a lane's `steps`.
+    #[inline(always)]
+    fn offset([dx, dy, dz]: [usize; 3], s: usize) -> usize {
+        (s & 1) * dx + ((s >> 1) & 1) * dy + (s >> 2) * dz
+    }
     /// Lane `l`'s first sample (its smallest index).
     #[inline(always)]
     pub fn first(&self, l: usize) -> usize {
@@ -845,8 +858,8 @@ impl LaneBlock {
     /// Lane `l`'s 8 samples minus its first one, in the weights' order.
     #[inline(always)]
     pub fn offsets(&self, l: usize) -> [usize; 8] {
-        let [dx, dy, dz] = self.step.map(|s| s[l] as usize);
-        std::array::from_fn(|s| (s & 1) * dx + ((s >> 1) & 1) * dy + (s >> 2) * dz)
+        let steps = self.steps(l);
+        std::array::from_fn(|s| Self::offset(steps, s))
     }
     /// The 8 samples' weights, lane by lane.
     #[inline(always)]
