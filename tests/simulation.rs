@@ -245,6 +245,56 @@ fn cached_masks_tell_solid_neighbourhoods_apart() {
     }
 }
 
+/// The mask cache compares only the tensors its rows read (the fluid's bounding box grown by
+/// one cell) with the bits its block ids came from. A tensor changed in an empty cell next to
+/// the fluid is in a fluid cell's block and is seen at once; one changed far from the fluid
+/// is read by no row, and is seen by the first assembly whose fluid reaches it. Every
+/// assembly gives the general matrix bit for bit (every method).
+#[test]
+fn cached_masks_see_a_changed_tensor_where_the_fluid_reads_it() {
+    use tflip::grid::{CellClass, CellClasses, GridDims, Tensor, TensorField};
+    use tflip::ops::{Method, OpContext};
+    use tflip::projection::{assemble_cached, assemble_with, AssemblyOptions, MaskCache};
+    let dims = GridDims::new([12, 9, 8], 0.1);
+    let block = |x: std::ops::Range<i64>| {
+        let mut classes = CellClasses::filled(dims, CellClass::Empty);
+        for c in dims.cells().collect::<Vec<_>>() {
+            if x.contains(&c[0]) && (1..7).contains(&c[1]) && (1..6).contains(&c[2]) {
+                classes.set(c, CellClass::Fluid);
+            }
+        }
+        classes
+    };
+    let tensor =
+        Tensor::from_eigen([1.0, 0.3, 0.05], nalgebra::Vector3::new(1.0, 1.0, 0.0).normalize(), nalgebra::Vector3::new(0.0, 0.0, 1.0))
+            .unwrap();
+    let other =
+        Tensor::from_eigen([0.8, 0.5, 0.1], nalgebra::Vector3::new(1.0, 0.0, 1.0).normalize(), nalgebra::Vector3::new(0.0, 1.0, 0.0))
+            .unwrap();
+    for method in [Method::FaceEdge, Method::FacesOnly, Method::FACE, Method::Isotropic, Method::FaceEdgeCorner] {
+        let mut field = TensorField::uniform(dims, tensor);
+        let mut cache = MaskCache::new(method);
+        let check = |classes: &CellClasses, field: &TensorField, cache: &mut MaskCache, what: &str| {
+            let ctx = OpContext::new(classes, field);
+            let cached = assemble_cached(method, &ctx, cache).matrix;
+            let general = assemble_with(method, &ctx, AssemblyOptions { identity_shortcut: false }).matrix;
+            assert!(cached.nrows > 0, "{method} {what}: the test needs fluid");
+            assert_eq!(cached.col_idx, general.col_idx, "{method} {what}");
+            assert!(cached.vals.iter().zip(&general.vals).all(|(a, b)| a.to_bits() == b.to_bits()), "{method} {what}: stale masks");
+        };
+        // Fluid in x = 1..4: the cache learns the uniform field's masks.
+        let left = block(1..4);
+        check(&left, &field, &mut cache, "first assembly");
+        // An empty cell next to the fluid (x = 4) is in the blocks of the fluid cells at x = 3.
+        field.tensors[dims.index([4, 3, 3])] = other;
+        check(&left, &field, &mut cache, "changed next to the fluid");
+        // Far from the fluid (x = 10): no row reads it; the fluid then reaches it.
+        field.tensors[dims.index([10, 4, 2])] = other;
+        check(&left, &field, &mut cache, "changed far from the fluid");
+        check(&block(8..12), &field, &mut cache, "the fluid reaching the change");
+    }
+}
+
 /// Each mistake gives an error naming the key and what was expected.
 #[test]
 fn bad_scene_files_give_the_intended_errors() {

@@ -64,9 +64,15 @@ impl CellClasses {
         let rows = self
             .classes
             .chunks(nx)
-            .map(|row| match (row.iter().position(|c| *c == class), row.iter().rposition(|c| *c == class)) {
-                (Some(a), Some(b)) => a..b + 1,
-                _ => 0..0,
+            .map(|row| {
+                // First whether the row holds the class at all, in a pass without an early
+                // exit (which the compiler vectorizes): most rows of a sparse scene hold none.
+                if !row.iter().fold(false, |any, c| any | (*c == class)) {
+                    return 0..0;
+                }
+                let first = row.iter().position(|c| *c == class).expect("the row holds the class");
+                let last = row.iter().rposition(|c| *c == class).expect("the row holds the class");
+                first..last + 1
             })
             .collect();
         RowExtents { ny: self.dims.ny, nz: self.dims.nz, rows }

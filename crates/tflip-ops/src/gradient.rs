@@ -351,30 +351,40 @@ impl<'a> GradientKernel<'a> {
 /// cell (the solid cells dilated by one along each axis in turn, and the border layer).
 fn open_cells(ctx: &OpContext) -> Vec<bool> {
     let [nx, ny, nz] = ctx.dims.n();
-    // `near[i]`: a solid cell within ±1 of cell i along the axes done so far.
-    let mut near: Vec<bool> = ctx.classes.classes.iter().map(|c| *c == CellClass::Solid).collect();
-    let mut before = near.clone();
-    for (stride, len) in [(1, nx), (nx, ny), (nx * ny, nz)] {
-        before.copy_from_slice(&near);
-        // Runs of `len` cells `stride` apart start at the indices with coordinate 0 on the axis.
-        let starts = (0..near.len() / (stride * len)).flat_map(|block| (0..stride).map(move |r| block * stride * len + r));
-        for start in starts {
-            for k in 0..len {
-                let i = start + k * stride;
-                near[i] = before[i] || (k > 0 && before[i - stride]) || (k + 1 < len && before[i + stride]);
-            }
-        }
-    }
+    let solid: Vec<u8> = ctx.classes.classes.iter().map(|c| (*c == CellClass::Solid) as u8).collect();
+    // A solid cell within ±1 along x, then y, then z: the 3×3×3 box. Each pass ORs whole
+    // rows (planes) into their neighbours, contiguous slices the compiler vectorizes.
+    let near = [(1, nx), (nx, ny), (nx * ny, nz)].into_iter().fold(solid, |src, (stride, len)| dilate(&src, stride, len));
     let mut open = vec![false; near.len()];
     for z in 1..nz.saturating_sub(1) {
         for y in 1..ny.saturating_sub(1) {
+            let row = nx * (y + ny * z);
             for x in 1..nx.saturating_sub(1) {
-                let i = x + nx * (y + ny * z);
-                open[i] = !near[i];
+                open[row + x] = near[row + x] == 0;
             }
         }
     }
     open
+}
+
+/// `src` ORed with its neighbours `stride` apart in runs of `len` (the array is blocks of
+/// `len` runs of `stride` values; a run's neighbours are the runs before and after it in
+/// its block).
+fn dilate(src: &[u8], stride: usize, len: usize) -> Vec<u8> {
+    let mut out = src.to_vec();
+    if len < 2 {
+        return out;
+    }
+    let span = stride * (len - 1);
+    for (o, s) in out.chunks_mut(stride * len).zip(src.chunks(stride * len)) {
+        for (d, v) in o[stride..].iter_mut().zip(&s[..span]) {
+            *d |= v;
+        }
+        for (d, v) in o[..span].iter_mut().zip(&s[stride..]) {
+            *d |= v;
+        }
+    }
+    out
 }
 
 /// The plain gradient at a point as three linear forms (for inspection and tests).

@@ -14,8 +14,6 @@ pub struct TPoissonSystem {
     pub matrix: CsrMatrix,
     /// Cell index of each unknown, increasing.
     pub unknown_cell: Vec<usize>,
-    /// Unknown of each cell (`usize::MAX` for non-fluid cells).
-    pub cell_unknown: Vec<usize>,
 }
 
 impl TPoissonSystem {
@@ -57,7 +55,7 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
         let field = tflip_grid::TensorField::identity(d);
         cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
     });
-    let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
+    let unknown_cell = fluid_cells(ctx);
     let masks: Vec<[f64; 27]> = unknown_cell
         .par_iter()
         .map(|&ci| {
@@ -73,14 +71,40 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
     build(ctx, unknown_cell, &masks)
 }
 
+/// The fluid cells, in increasing index order (found within each cell row's fluid extent).
+fn fluid_cells(ctx: &OpContext) -> Vec<usize> {
+    let (dims, classes) = (ctx.dims, &ctx.classes.classes);
+    let rows = ctx.classes.row_extents(CellClass::Fluid);
+    let mut cells = Vec::new();
+    for k in 0..dims.nz as i64 {
+        for j in 0..dims.ny as i64 {
+            let row = dims.index([0, j, k]);
+            cells.extend(rows.row(j, k).map(|i| row + i).filter(|&c| classes[c] == CellClass::Fluid));
+        }
+    }
+    cells
+}
+
 /// The CSR matrix of the fluid cells' folded masks (rows in `unknown_cell` order).
 fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoissonSystem {
     let dims = ctx.dims;
-    let mut cell_unknown = vec![usize::MAX; dims.num_cells()];
-    for (u, &c) in unknown_cell.iter().enumerate() {
-        cell_unknown[c] = u;
-    }
     let n = unknown_cell.len();
+    // The unknown of each cell of the fluid's bounding box (the columns are fluid cells).
+    let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+    for &ci in &unknown_cell {
+        let c = dims.cell(ci);
+        lo = std::array::from_fn(|d| lo[d].min(c[d]));
+        hi = std::array::from_fn(|d| hi[d].max(c[d]));
+    }
+    let ext: [usize; 3] = std::array::from_fn(|d| if n == 0 { 0 } else { (hi[d] - lo[d] + 1) as usize });
+    let local = |c: tflip_grid::Cell| {
+        let o: [usize; 3] = std::array::from_fn(|d| (c[d] - lo[d]) as usize);
+        o[0] + ext[0] * (o[1] + ext[1] * o[2])
+    };
+    let mut box_unknown = vec![usize::MAX; ext[0] * ext[1] * ext[2]];
+    for (u, &ci) in unknown_cell.iter().enumerate() {
+        box_unknown[local(dims.cell(ci))] = u;
+    }
     let mut row_ptr = Vec::with_capacity(n + 1);
     let mut col_idx = Vec::with_capacity(19 * n);
     let mut vals = Vec::with_capacity(19 * n);
@@ -92,7 +116,11 @@ fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoi
             let w = &m[o.index()];
             if *w != 0.0 {
                 // Only fluid neighbours (and the centre) survive fold_boundary.
-                col_idx.push(cell_unknown[dims.index(o.cell(c))]);
+                let nb = o.cell(c);
+                assert!((0..3).all(|d| (lo[d]..=hi[d]).contains(&nb[d])), "assembly: cell {c:?} couples to a non-fluid cell {nb:?}");
+                let u = box_unknown[local(nb)];
+                assert!(u != usize::MAX, "assembly: cell {c:?} couples to a non-fluid cell {nb:?}");
+                col_idx.push(u);
                 vals.push(-w);
             }
         }
@@ -100,7 +128,7 @@ fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoi
     }
     let matrix = CsrMatrix { nrows: n, ncols: n, row_ptr, col_idx, vals };
     debug_assert!((0..n).all(|r| matrix.row(r).0.windows(2).all(|w| w[0] < w[1])));
-    TPoissonSystem { matrix, unknown_cell, cell_unknown }
+    TPoissonSystem { matrix, unknown_cell }
 }
 
 /// All 27 cells of the block around `c` are fluid with identity tensors.
@@ -124,9 +152,9 @@ fn identity_block(ctx: &OpContext, c: tflip_grid::Cell) -> bool {
 /// however the free surface moves — and each row folds its own block's classes into it
 /// ([`fold_boundary`], which is cheap). `tests/gradients.rs` checks the independence of
 /// fluid and empty cells, `tests/simulation.rs` the matrix over simulated steps. The block
-/// ids are computed once per tensor field; every
-/// assembly compares the field with a copy of its bits and starts afresh if it
-/// differs.
+/// ids are computed once per tensor field and kept with a copy of its bits; every assembly
+/// compares the tensors its rows read (the fluid's bounding box grown by one cell) with
+/// that copy, and starts afresh if one differs.
 pub struct MaskCache {
     method: Method,
     /// The grid and the tensors' bits the block ids belong to.
@@ -185,11 +213,31 @@ impl FieldBits {
         let d = ctx.dims;
         [d.nx as u64, d.ny as u64, d.nz as u64, d.h.to_bits()]
     }
-    /// Whether `ctx`'s grid and tensors are these.
-    fn matches(&self, ctx: &OpContext) -> bool {
-        self.grid == Self::grid(ctx)
-            && self.tensors.len() == ctx.tensors.tensors.len()
-            && ctx.tensors.tensors.iter().zip(&self.tensors).all(|(t, b)| tensor_bits(t.matrix()) == *b)
+    /// Whether `ctx`'s grid is this one and its tensors are these in every cell an assembly on
+    /// `ctx` reads: the 3×3×3 blocks of the fluid cells, inside the fluid's bounding box grown
+    /// by one cell. (A tensor changed elsewhere is read by no row now; the bits kept are the
+    /// ones the block ids came from, so the first assembly whose fluid reaches it sees it.)
+    fn matches_near_fluid(&self, ctx: &OpContext) -> bool {
+        if self.grid != Self::grid(ctx) || self.tensors.len() != ctx.tensors.tensors.len() {
+            return false;
+        }
+        let Some((lo, hi)) = ctx.classes.row_extents(CellClass::Fluid).bounding_box() else { return true };
+        let n = ctx.dims.n();
+        let lo = lo.map(|v| (v - 1).max(0));
+        let hi: [i64; 3] = std::array::from_fn(|d| (hi[d] + 1).min(n[d] as i64 - 1));
+        let (now, kept) = (&ctx.tensors.tensors, &self.tensors);
+        (lo[2]..=hi[2]).all(|z| {
+            (lo[1]..=hi[1]).all(|y| {
+                let a = ctx.dims.index([lo[0], y, z]);
+                let e = a + (hi[0] - lo[0]) as usize + 1;
+                // The XOR of the bits, ORed over the row (no early exit: the loop vectorizes).
+                let diff = now[a..e]
+                    .iter()
+                    .zip(&kept[a..e])
+                    .fold(0u64, |acc, (t, b)| t.matrix().as_slice().iter().zip(b).fold(acc, |acc, (x, y)| acc | (x.to_bits() ^ y)));
+                diff == 0
+            })
+        })
     }
 }
 
@@ -204,9 +252,10 @@ impl MaskCache {
     pub fn is_empty(&self) -> bool {
         self.masks.is_empty()
     }
-    /// Make the block ids those of `ctx`'s tensor field (recomputed only if it changed).
+    /// Make the block ids those of `ctx`'s tensor field where its fluid cells read it
+    /// (recomputed everywhere if a tensor there changed).
     fn prepare(&mut self, ctx: &OpContext) {
-        if self.block_id.len() == ctx.dims.num_cells() && self.field.matches(ctx) {
+        if self.block_id.len() == ctx.dims.num_cells() && self.field.matches_near_fluid(ctx) {
             return;
         }
         let dims = ctx.dims;
@@ -246,7 +295,7 @@ pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -
         cache.masks.clear();
     }
     let dims = ctx.dims;
-    let unknown_cell: Vec<usize> = (0..dims.num_cells()).filter(|&i| ctx.classes.classes[i] == CellClass::Fluid).collect();
+    let unknown_cell = fluid_cells(ctx);
     // One pass: each row's key, its unfolded mask from the cache or computed (the new ones
     // returned for the cache), and the row's folded mask.
     let stored = &cache.masks;
