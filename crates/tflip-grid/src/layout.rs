@@ -620,59 +620,79 @@ impl StencilGrid {
     /// grid (or not finite) is made point by point through [`Self::at`] instead.
     #[inline(always)]
     pub fn at_lanes(&self, xs: [Lanes; 3]) -> LaneStencil {
-        assert!(self.lanes_fit, "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);
-        let mut st = LaneStencil {
+        let mut st = self.lane_stencil();
+        self.at_lanes_in(xs, &mut st);
+        st
+    }
+    /// A lane stencil of this grid for [`Self::at_lanes_in`] to fill.
+    pub fn lane_stencil(&self) -> LaneStencil {
+        LaneStencil {
             first: [[[0; LANES]; 2]; 3],
             step: [[[1; LANES]; 2]; 3],
             w: [[[Lanes::default(); 2]; 2]; 3],
             inv: [[Lanes::splat(1.0); 2]; 3],
             interior: true,
             grid: self.n,
-        };
-        for d in 0..3 {
-            let s0: [f64; LANES] = (xs[d] * Lanes::splat(self.inv_h)).0;
-            // NaN fails the comparison: such a group takes the point path, filled into `st`
-            // (returning a second stencil from here made the advection and G2P copy every
-            // group's 800-byte stencil out with a memcpy, 6 % of a dam step's profile).
-            if !s0.iter().all(|s| s.abs() < LANE_COORD_MAX) {
-                st.interior = false;
-                for (l, p) in self.at_points(xs).iter().enumerate() {
-                    for a in 0..3 {
-                        for h in 0..2 {
-                            st.set(a, h, l, &p.axes[a][h]);
-                        }
+        }
+    }
+    /// [`Self::at_lanes`] written into `st`, a stencil of this grid ([`Self::lane_stencil`],
+    /// or one an earlier call filled): the same stencil, built where it is used. (P2G keeps
+    /// one per task: returning it made the compiler copy every group's 800 bytes out with a
+    /// memcpy.)
+    #[inline(always)]
+    pub fn at_lanes_in(&self, xs: [Lanes; 3], st: &mut LaneStencil) {
+        assert!(self.lanes_fit, "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);
+        assert_eq!(st.grid, self.n, "lane stencils: a stencil of another grid");
+        // The interior path writes `first` and `w` only: the steps and `inv` a group near a
+        // wall (or far outside) left are put back to theirs.
+        if !st.interior {
+            st.step = [[[1; LANES]; 2]; 3];
+            st.inv = [[Lanes::splat(1.0); 2]; 3];
+            st.interior = true;
+        }
+        let s: [[f64; LANES]; 3] = std::array::from_fn(|d| (xs[d] * Lanes::splat(self.inv_h)).0);
+        // NaN fails the comparison: such a group takes the point path, filled into `st`
+        // (returning a second stencil from here made the advection and G2P copy every
+        // group's 800-byte stencil out with a memcpy, 6 % of a dam step's profile).
+        if !s.iter().flatten().all(|v| v.abs() < LANE_COORD_MAX) {
+            st.interior = false;
+            for (l, p) in self.at_points(xs).iter().enumerate() {
+                for a in 0..3 {
+                    for h in 0..2 {
+                        st.set(a, h, l, &p.axes[a][h]);
                     }
                 }
-                return st;
             }
-            // `floor_i64` in 32 bits (exact below LANE_COORD_MAX).
-            let i0: [i32; LANES] = std::array::from_fn(|l| {
-                // SAFETY: |s0| < 2^30 and not NaN (checked above): the truncation fits.
-                let t: i32 = unsafe { s0[l].to_int_unchecked() };
-                t - ((t as f64) > s0[l]) as i32
-            });
-            let f0: [f64; LANES] = std::array::from_fn(|l| s0[l] - i0[l] as f64);
-            let s1: [f64; LANES] = std::array::from_fn(|l| s0[l] - 0.5);
-            let i1: [i32; LANES] = std::array::from_fn(|l| if f0[l] >= 0.5 { i0[l] } else { i0[l] - 1 });
-            let f1: [f64; LANES] = std::array::from_fn(|l| s1[l] - i1[l] as f64);
-            let n = self.n[d] as i32;
-            let inside = (0..LANES).all(|l| i0[l] >= 0 && i0[l] < n && i1[l] >= 0 && i1[l] < n - 1);
-            if !inside {
-                st.interior = false;
-                // Near a wall: `AxisWeights::of`'s general rule, point by point.
-                for l in 0..LANES {
-                    st.set(d, 0, l, &AxisWeights::of(s0[l], i0[l] as i64, n as i64));
-                    st.set(d, 1, l, &AxisWeights::of(s1[l], i1[l] as i64, n as i64 - 1));
+        } else {
+            for (d, &s0) in s.iter().enumerate() {
+                // `floor_i64` in 32 bits (exact below LANE_COORD_MAX).
+                let i0: [i32; LANES] = std::array::from_fn(|l| {
+                    // SAFETY: |s0| < 2^30 and not NaN (checked above): the truncation fits.
+                    let t: i32 = unsafe { s0[l].to_int_unchecked() };
+                    t - ((t as f64) > s0[l]) as i32
+                });
+                let f0: [f64; LANES] = std::array::from_fn(|l| s0[l] - i0[l] as f64);
+                let s1: [f64; LANES] = std::array::from_fn(|l| s0[l] - 0.5);
+                let i1: [i32; LANES] = std::array::from_fn(|l| if f0[l] >= 0.5 { i0[l] } else { i0[l] - 1 });
+                let f1: [f64; LANES] = std::array::from_fn(|l| s1[l] - i1[l] as f64);
+                let n = self.n[d] as i32;
+                let inside = (0..LANES).all(|l| i0[l] >= 0 && i0[l] < n && i1[l] >= 0 && i1[l] < n - 1);
+                if !inside {
+                    st.interior = false;
+                    // Near a wall: `AxisWeights::of`'s general rule, point by point.
+                    for l in 0..LANES {
+                        st.set(d, 0, l, &AxisWeights::of(s0[l], i0[l] as i64, n as i64));
+                        st.set(d, 1, l, &AxisWeights::of(s1[l], i1[l] as i64, n as i64 - 1));
+                    }
+                    continue;
                 }
-                continue;
+                // Both samples inside on every lane: `AxisWeights::of`'s first case.
+                st.first[d][0] = i0.map(|i| i as u32);
+                st.first[d][1] = i1.map(|i| i as u32);
+                st.w[d][0] = [Lanes::from_fn(|l| 1.0 - f0[l]), Lanes(f0)];
+                st.w[d][1] = [Lanes::from_fn(|l| 1.0 - f1[l]), Lanes(f1)];
             }
-            // Both samples inside on every lane: `AxisWeights::of`'s first case.
-            st.first[d][0] = i0.map(|i| i as u32);
-            st.first[d][1] = i1.map(|i| i as u32);
-            st.w[d][0] = [Lanes::from_fn(|l| 1.0 - f0[l]), Lanes(f0)];
-            st.w[d][1] = [Lanes::from_fn(|l| 1.0 - f1[l]), Lanes(f1)];
         }
-        st
     }
     /// The stencils of the points of `xs`, through [`Self::at`].
     #[cold]
@@ -1123,8 +1143,13 @@ mod tests {
             groups.push([[0.3, 0.4, 0.5], [far, 0.2, 0.2], [0.7, 0.3, 0.9], [0.1, 0.1, 0.1]]);
         }
         let mut paths = [0; 2];
+        // P2G's form: one stencil filled group after group (inside, near the walls, far).
+        let mut reused = grid.lane_stencil();
         for (gi, g) in groups.iter().enumerate() {
-            let lanes = grid.at_lanes([0, 1, 2].map(|a| Lanes::from_fn(|l| g[l][a])));
+            let xs = [0, 1, 2].map(|a| Lanes::from_fn(|l| g[l][a]));
+            grid.at_lanes_in(xs, &mut reused);
+            let lanes = grid.at_lanes(xs);
+            assert_eq!(format!("{reused:?}"), format!("{lanes:?}"), "group {gi}: the reused stencil");
             paths[usize::from(lanes.interior)] += 1;
             let points = g.map(|x| grid.at(x));
             assert_eq!(lanes.cells(&d), points.map(|p| p.cell(&d)), "group {gi}");

@@ -149,10 +149,13 @@ impl Kernel for P2gTask<'_> {
     #[inline(always)]
     fn run(self) {
         let rows = &self.rows;
+        // One stencil, filled in place per group (`StencilGrid::at_lanes_in`).
+        let mut st = self.grid.lane_stencil();
         for r in self.ranges {
             for g in r.clone().step_by(LANES) {
                 let count = LANES.min(r.end - g);
-                let st = &self.grid.at_lanes(lane_group(&self.p.x[g..g + count]));
+                self.grid.at_lanes_in(lane_group(&self.p.x[g..g + count]), &mut st);
+                let st = &st;
                 let v = lane_group(&self.p.v[g..g + count]);
                 for &(lattice, off, c, two, slab) in self.kernels {
                     // SAFETY: this task writes the samples of its block's slabs in its rows
