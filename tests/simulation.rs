@@ -285,9 +285,13 @@ fn cached_masks_see_a_changed_tensor_where_the_fluid_reads_it() {
         // Fluid in x = 1..4: the cache learns the uniform field's masks.
         let left = block(1..4);
         check(&left, &field, &mut cache, "first assembly");
-        // An empty cell next to the fluid (x = 4) is in the blocks of the fluid cells at x = 3.
-        field.tensors[dims.index([4, 3, 3])] = other;
-        check(&left, &field, &mut cache, "changed next to the fluid");
+        // An empty cell next to the fluid is in the blocks of the fluid cells beside it: one
+        // on each of the six sides of the fluid's box (x = 0 and 4, y = 0 and 7, z = 0 and 6),
+        // each changed alone (a change on another side would start the cache afresh too).
+        for cell in [[4, 3, 3], [0, 3, 3], [2, 7, 3], [2, 0, 3], [2, 3, 6], [2, 3, 0]] {
+            field.tensors[dims.index(cell)] = other;
+            check(&left, &field, &mut cache, &format!("changed next to the fluid at {cell:?}"));
+        }
         // Far from the fluid (x = 10): no row reads it; the fluid then reaches it.
         field.tensors[dims.index([10, 4, 2])] = other;
         check(&left, &field, &mut cache, "changed far from the fluid");

@@ -55,8 +55,9 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
         let field = tflip_grid::TensorField::identity(d);
         cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
     });
-    let unknown_cell = fluid_cells(ctx);
-    let masks: Vec<[f64; 27]> = unknown_cell
+    let fluid = fluid_cells(ctx);
+    let masks: Vec<[f64; 27]> = fluid
+        .cells
         .par_iter()
         .map(|&ci| {
             let c = dims.cell(ci);
@@ -68,11 +69,19 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
             fold_boundary(&cell_mask(method, ctx, c), ctx, c)
         })
         .collect();
-    build(ctx, unknown_cell, &masks)
+    build(ctx, fluid, &masks)
 }
 
-/// The fluid cells, in increasing index order (found within each cell row's fluid extent).
-fn fluid_cells(ctx: &OpContext) -> Vec<usize> {
+/// An assembly's fluid cells: in increasing index order, and their bounding box.
+struct FluidCells {
+    cells: Vec<usize>,
+    /// Smallest and largest coordinates (inclusive); `None` without fluid.
+    bounds: Option<(tflip_grid::Cell, tflip_grid::Cell)>,
+}
+
+/// The fluid cells (found within each cell row's fluid extent) and their bounding box, from
+/// one pass over the classes.
+fn fluid_cells(ctx: &OpContext) -> FluidCells {
     let (dims, classes) = (ctx.dims, &ctx.classes.classes);
     let rows = ctx.classes.row_extents(CellClass::Fluid);
     let mut cells = Vec::new();
@@ -82,21 +91,17 @@ fn fluid_cells(ctx: &OpContext) -> Vec<usize> {
             cells.extend(rows.row(j, k).map(|i| row + i).filter(|&c| classes[c] == CellClass::Fluid));
         }
     }
-    cells
+    FluidCells { cells, bounds: rows.bounding_box() }
 }
 
-/// The CSR matrix of the fluid cells' folded masks (rows in `unknown_cell` order).
-fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoissonSystem {
+/// The CSR matrix of the fluid cells' folded masks (rows in the cells' order).
+fn build(ctx: &OpContext, fluid: FluidCells, masks: &[[f64; 27]]) -> TPoissonSystem {
     let dims = ctx.dims;
+    let unknown_cell = fluid.cells;
     let n = unknown_cell.len();
     // The unknown of each cell of the fluid's bounding box (the columns are fluid cells).
-    let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-    for &ci in &unknown_cell {
-        let c = dims.cell(ci);
-        lo = std::array::from_fn(|d| lo[d].min(c[d]));
-        hi = std::array::from_fn(|d| hi[d].max(c[d]));
-    }
-    let ext: [usize; 3] = std::array::from_fn(|d| if n == 0 { 0 } else { (hi[d] - lo[d] + 1) as usize });
+    let (lo, hi) = fluid.bounds.unwrap_or(([0; 3], [-1; 3]));
+    let ext: [usize; 3] = std::array::from_fn(|d| (hi[d] - lo[d] + 1) as usize);
     let local = |c: tflip_grid::Cell| {
         let o: [usize; 3] = std::array::from_fn(|d| (c[d] - lo[d]) as usize);
         o[0] + ext[0] * (o[1] + ext[1] * o[2])
@@ -117,8 +122,8 @@ fn build(ctx: &OpContext, unknown_cell: Vec<usize>, masks: &[[f64; 27]]) -> TPoi
             if *w != 0.0 {
                 // Only fluid neighbours (and the centre) survive fold_boundary.
                 let nb = o.cell(c);
-                assert!((0..3).all(|d| (lo[d]..=hi[d]).contains(&nb[d])), "assembly: cell {c:?} couples to a non-fluid cell {nb:?}");
-                let u = box_unknown[local(nb)];
+                let in_box = (0..3).all(|d| (lo[d]..=hi[d]).contains(&nb[d]));
+                let u = if in_box { box_unknown[local(nb)] } else { usize::MAX };
                 assert!(u != usize::MAX, "assembly: cell {c:?} couples to a non-fluid cell {nb:?}");
                 col_idx.push(u);
                 vals.push(-w);
@@ -217,11 +222,11 @@ impl FieldBits {
     /// `ctx` reads: the 3×3×3 blocks of the fluid cells, inside the fluid's bounding box grown
     /// by one cell. (A tensor changed elsewhere is read by no row now; the bits kept are the
     /// ones the block ids came from, so the first assembly whose fluid reaches it sees it.)
-    fn matches_near_fluid(&self, ctx: &OpContext) -> bool {
+    fn matches_near_fluid(&self, ctx: &OpContext, fluid: &FluidCells) -> bool {
         if self.grid != Self::grid(ctx) || self.tensors.len() != ctx.tensors.tensors.len() {
             return false;
         }
-        let Some((lo, hi)) = ctx.classes.row_extents(CellClass::Fluid).bounding_box() else { return true };
+        let Some((lo, hi)) = fluid.bounds else { return true };
         let n = ctx.dims.n();
         let lo = lo.map(|v| (v - 1).max(0));
         let hi: [i64; 3] = std::array::from_fn(|d| (hi[d] + 1).min(n[d] as i64 - 1));
@@ -254,8 +259,8 @@ impl MaskCache {
     }
     /// Make the block ids those of `ctx`'s tensor field where its fluid cells read it
     /// (recomputed everywhere if a tensor there changed).
-    fn prepare(&mut self, ctx: &OpContext) {
-        if self.block_id.len() == ctx.dims.num_cells() && self.field.matches_near_fluid(ctx) {
+    fn prepare(&mut self, ctx: &OpContext, fluid: &FluidCells) {
+        if self.block_id.len() == ctx.dims.num_cells() && self.field.matches_near_fluid(ctx, fluid) {
             return;
         }
         let dims = ctx.dims;
@@ -290,17 +295,18 @@ fn solid_pattern(ctx: &OpContext, c: tflip_grid::Cell) -> u32 {
 /// for bit (`tests/simulation.rs` checks it over simulated steps of every method).
 pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -> TPoissonSystem {
     assert_eq!(cache.method, method, "a mask cache serves one method");
-    cache.prepare(ctx);
+    let fluid = fluid_cells(ctx);
+    cache.prepare(ctx, &fluid);
     if cache.masks.len() > MASK_CACHE_ENTRIES {
         cache.masks.clear();
     }
     let dims = ctx.dims;
-    let unknown_cell = fluid_cells(ctx);
     // One pass: each row's key, its unfolded mask from the cache or computed (the new ones
     // returned for the cache), and the row's folded mask.
     let stored = &cache.masks;
     let block_id = &cache.block_id;
-    let rows: Vec<FoldedRow> = unknown_cell
+    let rows: Vec<FoldedRow> = fluid
+        .cells
         .par_iter()
         .map(|&ci| {
             let c = dims.cell(ci);
@@ -321,5 +327,5 @@ pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -
         }
         masks.push(folded);
     }
-    build(ctx, unknown_cell, &masks)
+    build(ctx, fluid, &masks)
 }
