@@ -644,11 +644,10 @@ impl StencilGrid {
         assert!(self.lanes_fit, "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);
         assert_eq!(st.grid, self.n, "lane stencils: a stencil of another grid");
         // The interior path writes `first` and `w` only: the steps and `inv` a group near a
-        // wall (or far outside) left are put back to theirs.
+        // wall (or far outside) left are put back to a fresh stencil's.
         if !st.interior {
-            st.step = [[[1; LANES]; 2]; 3];
-            st.inv = [[Lanes::splat(1.0); 2]; 3];
-            st.interior = true;
+            let fresh = self.lane_stencil();
+            (st.step, st.inv, st.interior) = (fresh.step, fresh.inv, fresh.interior);
         }
         let s: [[f64; LANES]; 3] = std::array::from_fn(|d| (xs[d] * Lanes::splat(self.inv_h)).0);
         // NaN fails the comparison: such a group takes the point path, filled into `st`
