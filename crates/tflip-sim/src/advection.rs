@@ -13,7 +13,7 @@
 //!
 //! Boundaries (docs/deviations.md S5): a step is clamped to the grid, and a particle whose
 //! new position lies in a solid cell keeps its old position.
-use crate::particles::{cell_of, Particles};
+use crate::particles::{cell_indices_nonneg, Particles};
 use crate::transfer::{lane_group, VelocitySampler, PARTICLE_CHUNK};
 use rayon::prelude::*;
 use tflip_grid::lanes::{dispatch, Kernel};
@@ -210,20 +210,24 @@ impl Rk3<'_> {
     /// last group is padded with copies of its last particle (their results are dropped).
     #[inline(always)]
     fn groups(&self, xs: &mut [[f64; 3]], vs: &mut [[f64; 3]]) {
+        // One stencil for every stage of every group, filled in place (building a fresh
+        // one per stage wrote its 800 bytes of defaults each time: 3 % of a profile).
+        let mut st = self.grid.lane_stencil();
         for (xg, vg) in xs.chunks_mut(LANES).zip(vs.chunks_mut(LANES)) {
-            self.step(xg, vg);
+            self.step(xg, vg, &mut st);
         }
     }
     /// A stage: per lane, the velocity `k` (with the deflection) and the deflection's
-    /// acceleration `a` at `x`.
+    /// acceleration `a` at `x` (`st` the stencil to fill there).
     #[inline(always)]
-    fn stage(&self, x: [Lanes; 3]) -> ([Lanes; 3], [Lanes; 3]) {
-        let st = self.grid.at_lanes(x);
-        let u = self.sampler.at(&st);
+    fn stage(&self, x: [Lanes; 3], st: &mut LaneStencil) -> ([Lanes; 3], [Lanes; 3]) {
+        self.grid.at_lanes_in(x, st);
+        let st = &*st;
+        let u = self.sampler.at(st);
         match self.deflection {
             None => (u, [Lanes::default(); 3]),
             Some(d) => {
-                let du = d.apply_lanes(&st, st.cells(&self.dims), u, self.general);
+                let du = d.apply_lanes(st, st.cells(&self.dims), u, self.general);
                 let dt = Lanes::splat(self.dt);
                 ([u[0] + dt * du[0], u[1] + dt * du[1], u[2] + dt * du[2]], du)
             }
@@ -232,13 +236,13 @@ impl Rk3<'_> {
     /// Ralston's RK3 step of a group of up to [`LANES`] particles (positions `xg`,
     /// velocities `vg`): per lane, one particle's arithmetic.
     #[inline(always)]
-    fn step(&self, xg: &mut [[f64; 3]], vg: &mut [[f64; 3]]) {
+    fn step(&self, xg: &mut [[f64; 3]], vg: &mut [[f64; 3]], st: &mut LaneStencil) {
         let (dt, s) = (self.dt, Lanes::splat);
         let add = |x: [Lanes; 3], h: f64, v: [Lanes; 3]| [0, 1, 2].map(|d| x[d] + s(h) * v[d]);
         let x0 = lane_group(xg);
-        let (k1, a1) = self.stage(x0);
-        let (k2, a2) = self.stage(add(x0, 0.5 * dt, k1));
-        let (k3, a3) = self.stage(add(x0, 0.75 * dt, k2));
+        let (k1, a1) = self.stage(x0, st);
+        let (k2, a2) = self.stage(add(x0, 0.5 * dt, k1), st);
+        let (k3, a3) = self.stage(add(x0, 0.75 * dt, k2), st);
         let rk = |k1: Lanes, k2: Lanes, k3: Lanes| s(dt) * (s(2.0 / 9.0) * k1 + s(3.0 / 9.0) * k2 + s(4.0 / 9.0) * k3);
         if self.accelerate {
             let dv = [0, 1, 2].map(|d| rk(a1[d], a2[d], a3[d]));
@@ -248,10 +252,16 @@ impl Rk3<'_> {
                 }
             }
         }
-        let x1 = [0, 1, 2].map(|d| x0[d] + rk(k1[d], k2[d], k3[d]));
+        let x1 = [0, 1, 2].map(|d| {
+            let x1 = x0[d] + rk(k1[d], k2[d], k3[d]);
+            Lanes::from_fn(|l| x1.0[l].clamp(self.margin, self.hi[d] - self.margin))
+        });
+        // Clamped, so no coordinate is negative (NaN stays NaN, and is refused below).
+        let cells = cell_indices_nonneg(&self.dims, x1);
         for (l, x) in xg.iter_mut().enumerate() {
-            let x1 = [0, 1, 2].map(|d| x1[d].0[l].clamp(self.margin, self.hi[d] - self.margin));
-            if self.solids.get(cell_of(x1, self.dims.h)) != CellClass::Solid && x1.iter().all(|v| v.is_finite()) {
+            let x1 = x1.map(|x1| x1.0[l]);
+            let open = cells[l].is_some_and(|i| self.solids.classes[i] != CellClass::Solid);
+            if open && x1.iter().all(|v| v.is_finite()) {
                 *x = x1;
             }
         }

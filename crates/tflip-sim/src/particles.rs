@@ -10,7 +10,7 @@
 //! sorted order is a function of the previous order and the positions only.
 use crate::rng::Rng;
 use rayon::prelude::*;
-use tflip_grid::{Cell, CellClass, CellClasses, GridDims};
+use tflip_grid::{Cell, CellClass, CellClasses, GridDims, Lanes, LANES};
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Particles {
@@ -57,6 +57,18 @@ pub fn cell_of(x: [f64; 3], h: f64) -> Cell {
 #[inline]
 pub fn cell_index_of(dims: &GridDims, x: [f64; 3]) -> Option<usize> {
     dims.try_index(cell_of(x, dims.h))
+}
+
+/// [`cell_index_of`] of every lane's position, for positions with no negative coordinate
+/// (NaN allowed): the advection's, clamped into the grid. Computed in the vector registers:
+/// the same division, and for a quotient `q ≥ 0` the truncation `q as i32` is
+/// [`floor_i64`](tflip_grid::layout::floor_i64) (NaN gives cell 0 in both; a quotient
+/// beyond `i32::MAX` saturates, and lies outside the grid either way).
+#[inline(always)]
+pub fn cell_indices_nonneg(dims: &GridDims, x: [Lanes; 3]) -> [Option<usize>; LANES] {
+    debug_assert!(x.iter().all(|x| x.0.iter().all(|v| !(*v < 0.0))), "cell_indices_nonneg: a negative coordinate");
+    let c: [[i32; LANES]; 3] = std::array::from_fn(|d| std::array::from_fn(|l| (x[d].0[l] / dims.h) as i32));
+    std::array::from_fn(|l| dims.try_index([0, 1, 2].map(|d| c[d][l] as i64)))
 }
 
 /// The liquid volume the particles stand for, m³: each cell holds `min(n, per_cell) / per_cell`
@@ -164,4 +176,34 @@ pub fn classify_binned(solids: &CellClasses, particles: &Particles, bins: &CellB
         }
     });
     c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The lane lookup finds [`cell_index_of`]'s cell for every position it accepts: on
+    /// cell faces and the grid's far faces exactly, just below and above them, at 0, the
+    /// clamp margin, beyond the grid, ∞ and NaN, on a grid whose `h` is not a power of 2.
+    #[test]
+    fn lane_cell_lookup_is_cell_index_of() {
+        let dims = GridDims::new([7, 5, 3], 0.1);
+        let n = [7, 5, 3];
+        let mut coords = vec![0.0, 1e-9 * dims.h, f64::INFINITY, f64::NAN, 1e300, 3e9];
+        for a in 0..3 {
+            for k in 0..=n[a] + 1 {
+                let x = k as f64 * dims.h;
+                coords.extend([x, x.next_up(), x.next_down().max(0.0), x + 0.5 * dims.h]);
+            }
+        }
+        let mut rng = crate::rng::Rng::new(7);
+        let pick = |rng: &mut crate::rng::Rng| coords[(rng.uniform() * coords.len() as f64) as usize % coords.len()];
+        for _ in 0..20_000 {
+            let xs: [[f64; 3]; LANES] = std::array::from_fn(|_| [0; 3].map(|_| pick(&mut rng)));
+            let got = cell_indices_nonneg(&dims, [0, 1, 2].map(|d| Lanes::from_fn(|l| xs[l][d])));
+            for l in 0..LANES {
+                assert_eq!(got[l], cell_index_of(&dims, xs[l]), "{:?}", xs[l]);
+            }
+        }
+    }
 }

@@ -431,8 +431,11 @@ struct G2pChunk<'a, 'b> {
 impl Kernel for G2pChunk<'_, '_> {
     #[inline(always)]
     fn run(self) {
+        // One stencil per task, filled in place (as in P2G and the advection).
+        let mut st = self.grid.lane_stencil();
         for (vg, xg) in self.vs.chunks_mut(LANES).zip(self.xs.chunks(LANES)) {
-            let iw = self.sampler.at(&self.grid.at_lanes(lane_group(xg)));
+            self.grid.at_lanes_in(lane_group(xg), &mut st);
+            let iw = self.sampler.at(&st);
             for (l, v) in vg.iter_mut().enumerate() {
                 for d in 0..3 {
                     v[d] = (1.0 - self.alpha) * v[d] + iw[d].0[l];
