@@ -9,7 +9,9 @@
 //! [`CellBins`] says where each cell's particles start. Equal keys keep their order, so the
 //! sorted order is a function of the previous order and the positions only.
 use crate::rng::Rng;
+use crate::transfer::{lane_group, PARTICLE_CHUNK};
 use rayon::prelude::*;
+use tflip_grid::lanes::{dispatch, Kernel};
 use tflip_grid::{Cell, CellClass, CellClasses, GridDims, Lanes, LANES};
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -115,6 +117,35 @@ pub fn bin_of(dims: &GridDims, x: [f64; 3]) -> usize {
     dims.index(c)
 }
 
+/// [`bin_of`] of every lane's position: the same bins, computed in the vector registers.
+/// The quotient (the same division) is clamped to `[0, n − ½]` and truncated: in `[0, n)`
+/// truncation is the floor; below 0 (−∞ too) the bin is 0 and from `n` on (+∞ too) `n − 1`,
+/// as clamping the floor gives; NaN gives 0 (`max` takes the number), as `floor_i64` does.
+#[inline(always)]
+pub fn bins_of(dims: &GridDims, x: [Lanes; 3]) -> [usize; LANES] {
+    let n = dims.n();
+    let c: [[i32; LANES]; 3] =
+        std::array::from_fn(|d| std::array::from_fn(|l| (x[d].0[l] / dims.h).max(0.0).min(n[d] as f64 - 0.5) as i32));
+    std::array::from_fn(|l| dims.index([0, 1, 2].map(|d| c[d][l] as i64)))
+}
+
+/// One parallel task's sort keys ([`bins_of`]), as a lane kernel.
+struct BinChunk<'a> {
+    dims: &'a GridDims,
+    keys: &'a mut [usize],
+    xs: &'a [[f64; 3]],
+}
+
+impl Kernel for BinChunk<'_> {
+    #[inline(always)]
+    fn run(self) {
+        for (k, xg) in self.keys.chunks_mut(LANES).zip(self.xs.chunks(LANES)) {
+            let b = bins_of(self.dims, lane_group(xg));
+            k.copy_from_slice(&b[..k.len()]);
+        }
+    }
+}
+
 /// Where each cell's particles start in a particle array sorted by [`sort_by_cell`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct CellBins {
@@ -133,12 +164,13 @@ impl CellBins {
     }
 }
 
-/// Reorder `p` by cell (stable counting sort) and return the bins. Keys are computed in
-/// parallel; the counting and the permutation (one index per particle) are serial; the
+/// Reorder `p` by cell (stable counting sort) and return the bins. Keys ([`bins_of`]) are
+/// computed in parallel; the counting and the permutation (one index per particle) are serial; the
 /// particles are then gathered in parallel into their sorted places. No step depends on the
 /// thread count.
 pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
-    let keys: Vec<usize> = p.x.par_iter().map(|x| bin_of(dims, *x)).collect();
+    let mut keys = vec![0usize; p.len()];
+    keys.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(keys, xs)| dispatch(BinChunk { dims, keys, xs }));
     let cells = dims.num_cells();
     let mut start = vec![0usize; cells + 1];
     for &k in &keys {
@@ -203,6 +235,36 @@ mod tests {
             let got = cell_indices_nonneg(&dims, [0, 1, 2].map(|d| Lanes::from_fn(|l| xs[l][d])));
             for l in 0..LANES {
                 assert_eq!(got[l], cell_index_of(&dims, xs[l]), "{:?}", xs[l]);
+            }
+        }
+    }
+
+    /// The lane bins are [`bin_of`]'s for every position: on and beside cell faces, the
+    /// grid's faces and beyond, negative (a cell below, far below, −∞), +∞ and NaN; on a
+    /// grid with a 1-cell axis; and the sort's keys are them (its bins hold each particle).
+    #[test]
+    fn lane_bins_are_bin_of() {
+        for n in [[7, 5, 3], [1, 4, 2]] {
+            let dims = GridDims::new(n, 0.1);
+            let mut coords = vec![f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e300, -1e300, 3e9, -3e9, -0.0];
+            for k in -2..=*n.iter().max().unwrap() as i64 + 1 {
+                let x = k as f64 * dims.h;
+                coords.extend([x, x.next_up(), x.next_down(), x + 0.5 * dims.h]);
+            }
+            let mut rng = crate::rng::Rng::new(11);
+            let pick = |rng: &mut crate::rng::Rng| coords[(rng.uniform() * coords.len() as f64) as usize % coords.len()];
+            let mut p = Particles::default();
+            for _ in 0..20_000 {
+                let xs: [[f64; 3]; LANES] = std::array::from_fn(|_| [0; 3].map(|_| pick(&mut rng)));
+                let got = bins_of(&dims, [0, 1, 2].map(|d| Lanes::from_fn(|l| xs[l][d])));
+                for l in 0..LANES {
+                    assert_eq!(got[l], bin_of(&dims, xs[l]), "{n:?}: {:?}", xs[l]);
+                    p.push(xs[l], [0.0; 3]);
+                }
+            }
+            let bins = sort_by_cell(&mut p, &dims);
+            for c in 0..dims.num_cells() {
+                assert!(p.x[bins.range(c, c + 1)].iter().all(|x| bin_of(&dims, *x) == c), "{n:?}: cell {c}");
             }
         }
     }
