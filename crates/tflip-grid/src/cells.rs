@@ -1,5 +1,6 @@
 //! Cell classification: fluid, empty (air) and solid.
 use crate::dims::{Cell, GridDims};
+use crate::layout::Offset27;
 
 /// What a cell holds. Solid cells carry `T = I` (thesis §5) and static velocity 0.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -42,6 +43,24 @@ impl CellClasses {
         match self.dims.try_index(c) {
             Some(i) => self.classes[i],
             None => CellClass::Solid,
+        }
+    }
+    /// The classes of the 3×3×3 block around `c`, by [`Offset27`] index: [`Self::get`] of
+    /// each (solid outside the grid), read without bounds arithmetic per cell when the
+    /// block lies inside the grid (the assembly reads one per row).
+    #[inline]
+    pub fn block(&self, c: Cell) -> [CellClass; 27] {
+        let n = self.dims.n();
+        if (0..3).all(|d| c[d] >= 1 && c[d] + 1 < n[d] as i64) {
+            let (sx, sxy) = (self.dims.nx as i64, (self.dims.nx * self.dims.ny) as i64);
+            let centre = self.dims.index(c) as i64;
+            let block = &self.classes[(centre - 1 - sx - sxy) as usize..=(centre + 1 + sx + sxy) as usize];
+            std::array::from_fn(|i| {
+                let o = Offset27::new(i).offset();
+                block[(1 + sx + sxy + o[0] + o[1] * sx + o[2] * sxy) as usize]
+            })
+        } else {
+            std::array::from_fn(|i| self.get(Offset27::new(i).cell(c)))
         }
     }
     #[inline]
@@ -118,6 +137,23 @@ impl RowExtents {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `block` is `get` at each of the 27 offsets, for every cell of grids with 1, 2, 3 and
+    /// more cells per axis (blocks inside, on the border and straddling it).
+    #[test]
+    fn a_block_is_get_at_its_offsets() {
+        for n in [[5, 4, 6], [3, 3, 3], [1, 2, 7], [2, 1, 1]] {
+            let dims = GridDims::new(n, 1.0);
+            let mut c = CellClasses::filled(dims, CellClass::Empty);
+            for (i, v) in c.classes.iter_mut().enumerate() {
+                *v = [CellClass::Fluid, CellClass::Empty, CellClass::Solid][(i * 7 + i / 3) % 3];
+            }
+            for cell in dims.cells() {
+                let want: [CellClass; 27] = std::array::from_fn(|i| c.get(Offset27::new(i).cell(cell)));
+                assert_eq!(c.block(cell), want, "{n:?}: {cell:?}");
+            }
+        }
+    }
 
     /// The row extents and the bounding box derived from them are those of a walk over every
     /// cell, for sparse and dense patterns (and none).

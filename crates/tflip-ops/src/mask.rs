@@ -122,12 +122,18 @@ pub fn face_pulse_mask(ctx: &impl CellView, c: Cell, scale: MaskScale) -> [f64; 
 /// `p = 0`, eq. 3.16) and solid neighbours' weights are added to the centre (the Neumann
 /// ghost `p_solid = p_centre`; a no-op for consistent methods, whose solid weights are 0).
 pub fn fold_boundary(mask: &[f64; 27], ctx: &impl CellView, c: Cell) -> [f64; 27] {
+    fold_boundary_by(mask, &std::array::from_fn(|i| ctx.class(Offset27::new(i).cell(c))))
+}
+
+/// [`fold_boundary`] with the block's classes given (by [`Offset27`] index, as
+/// [`tflip_grid::CellClasses::block`] reads them).
+pub fn fold_boundary_by(mask: &[f64; 27], classes: &[CellClass; 27]) -> [f64; 27] {
     let mut out = *mask;
     for i in 0..27 {
         if i == CENTRE {
             continue;
         }
-        match ctx.class(Offset27::new(i).cell(c)) {
+        match classes[i] {
             CellClass::Fluid => {}
             CellClass::Empty => out[i] = 0.0,
             CellClass::Solid => {

@@ -4,7 +4,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use tflip_grid::{CellClass, Offset27};
 use tflip_linsolve::CsrMatrix;
-use tflip_ops::mask::{cell_mask, fold_boundary};
+use tflip_ops::mask::{cell_mask, fold_boundary, fold_boundary_by};
 use tflip_ops::{Method, OpContext};
 
 /// The assembled system and the numbering of its unknowns.
@@ -286,9 +286,9 @@ impl MaskCache {
     }
 }
 
-/// The solid cells of the block around `c`, bit [`Offset27::index`] (outside the grid: solid).
-fn solid_pattern(ctx: &OpContext, c: tflip_grid::Cell) -> u32 {
-    Offset27::all().fold(0u32, |acc, o| acc | (((ctx.classes.get(o.cell(c)) == CellClass::Solid) as u32) << o.index()))
+/// The solid cells of a block (its classes by [`Offset27::index`]), bit [`Offset27::index`].
+fn solid_pattern(classes: &[CellClass; 27]) -> u32 {
+    classes.iter().enumerate().fold(0u32, |acc, (i, c)| acc | (((*c == CellClass::Solid) as u32) << i))
 }
 
 /// [`assemble`] reusing the masks in `cache` (and adding the new ones): the same matrix, bit
@@ -310,12 +310,14 @@ pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -
         .par_iter()
         .map(|&ci| {
             let c = dims.cell(ci);
-            let key = (block_id[ci], solid_pattern(ctx, c));
+            // The block's classes, read once for the key and the fold.
+            let classes = ctx.classes.block(c);
+            let key = (block_id[ci], solid_pattern(&classes));
             match stored.get(&key) {
-                Some(m) => (fold_boundary(m, ctx, c), None),
+                Some(m) => (fold_boundary_by(m, &classes), None),
                 None => {
                     let m = cell_mask(method, ctx, c);
-                    (fold_boundary(&m, ctx, c), Some((key, m)))
+                    (fold_boundary_by(&m, &classes), Some((key, m)))
                 }
             }
         })
