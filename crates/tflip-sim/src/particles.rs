@@ -165,11 +165,13 @@ impl CellBins {
 }
 
 /// Reorder `p` by cell (stable counting sort) and return the bins. Keys ([`bins_of`]) are
-/// computed in parallel; the counting and the permutation (one index per particle) are serial; the
-/// particles are then gathered in parallel into their sorted places. No step depends on the
-/// thread count.
+/// computed in parallel and counted serially; the particles are then moved to their sorted
+/// places by tasks that each own a range of cells holding about equal numbers of them: a
+/// task scans every key in order and moves its cells' particles, so each cell keeps its
+/// particles in their old order, the stable sort's one result whatever the task count.
 pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
-    let mut keys = vec![0usize; p.len()];
+    let n = p.len();
+    let mut keys = vec![0usize; n];
     keys.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(keys, xs)| dispatch(BinChunk { dims, keys, xs }));
     let cells = dims.num_cells();
     let mut start = vec![0usize; cells + 1];
@@ -182,15 +184,45 @@ pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
     if keys.windows(2).all(|w| w[0] <= w[1]) {
         return CellBins { start };
     }
-    // `order[j]`: the particle that goes to place j.
-    let mut next = start.clone();
-    let mut order = vec![0usize; p.len()];
-    for (i, &k) in keys.iter().enumerate() {
-        order[next[k]] = i;
-        next[k] += 1;
+    // Task t owns the cells bounds[t]..bounds[t + 1] and the sorted places of their
+    // particles, start[bounds[t]]..start[bounds[t + 1]].
+    let tasks = rayon::current_num_threads().clamp(1, 16).min(n.div_ceil(PARTICLE_CHUNK));
+    let mut bounds: Vec<usize> = (0..tasks).map(|t| start.partition_point(|&s| s < t * n / tasks).min(cells)).collect();
+    bounds.push(cells);
+    let (mut x, mut v) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    {
+        let (mut xr, mut vr) = (&mut x.spare_capacity_mut()[..n], &mut v.spare_capacity_mut()[..n]);
+        let mut jobs = Vec::with_capacity(tasks);
+        for w in bounds.windows(2) {
+            let len = start[w[1]] - start[w[0]];
+            let (xa, xb) = std::mem::take(&mut xr).split_at_mut(len);
+            let (va, vb) = std::mem::take(&mut vr).split_at_mut(len);
+            (xr, vr) = (xb, vb);
+            jobs.push((w[0]..w[1], xa, va));
+        }
+        let (keys, start, old) = (&keys, &start, &*p);
+        jobs.into_par_iter().for_each(|(own, xs, vs)| {
+            let base = start[own.start];
+            let mut next: Vec<usize> = start[own.clone()].iter().map(|s| s - base).collect();
+            for (i, &k) in keys.iter().enumerate() {
+                if own.contains(&k) {
+                    let j = &mut next[k - own.start];
+                    xs[*j].write(old.x[i]);
+                    vs[*j].write(old.v[i]);
+                    *j += 1;
+                }
+            }
+            // Every place written: each cell received exactly its count.
+            assert!(next.iter().zip(&start[own.start + 1..=own.end]).all(|(j, s)| j + base == *s), "sort: a cell's count changed");
+        });
     }
-    p.x = order.par_iter().map(|&i| p.x[i]).collect();
-    p.v = order.par_iter().map(|&i| p.v[i]).collect();
+    // SAFETY: the tasks' ranges cover 0..n, and each task wrote every place of its range
+    // (asserted: a cell's places are written in turn, exactly its count of them).
+    unsafe {
+        x.set_len(n);
+        v.set_len(n);
+    }
+    (p.x, p.v) = (x, v);
     CellBins { start }
 }
 
@@ -235,6 +267,37 @@ mod tests {
             let got = cell_indices_nonneg(&dims, [0, 1, 2].map(|d| Lanes::from_fn(|l| xs[l][d])));
             for l in 0..LANES {
                 assert_eq!(got[l], cell_index_of(&dims, xs[l]), "{:?}", xs[l]);
+            }
+        }
+    }
+
+    /// The sort is the stable sort by [`bin_of`] (Rust's `sort_by_key`) for any number of
+    /// tasks: particles inside and outside the grid, crowded cells and empty ones, a sorted
+    /// input (returned as it is) and a single particle.
+    #[test]
+    fn the_sort_is_the_stable_sort_by_bin_for_any_task_count() {
+        let dims = GridDims::new([9, 4, 6], 0.25);
+        let hi = [9.0, 4.0, 6.0].map(|n| n * dims.h);
+        let mut rng = crate::rng::Rng::new(3);
+        let mut p = Particles::default();
+        for i in 0..30_000 {
+            // A third crowd two cells; some lie outside.
+            let x = if i % 3 == 0 { [0.3, 0.3 + 0.2 * rng.uniform(), 0.6] } else { hi.map(|h| (-0.1 + 1.2 * rng.uniform()) * h) };
+            p.push(x, [i as f64, 0.0, -(i as f64)]);
+        }
+        for case in [p.clone(), Particles { x: p.x[..1].to_vec(), v: p.v[..1].to_vec() }] {
+            let mut order: Vec<usize> = (0..case.len()).collect();
+            order.sort_by_key(|&i| bin_of(&dims, case.x[i]));
+            let want = Particles { x: order.iter().map(|&i| case.x[i]).collect(), v: order.iter().map(|&i| case.v[i]).collect() };
+            for threads in [1, 2, 3, 7] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut got = case.clone();
+                let bins = pool.install(|| sort_by_cell(&mut got, &dims));
+                assert!(got == want, "{threads} threads");
+                assert_eq!(bins.total(), case.len());
+                // Sorted already: the same particles back, and the same bins.
+                let again = pool.install(|| sort_by_cell(&mut got, &dims));
+                assert!(got == want && again == bins, "{threads} threads, sorted input");
             }
         }
     }
