@@ -636,9 +636,9 @@ impl StencilGrid {
         }
     }
     /// [`Self::at_lanes`] written into `st`, a stencil of this grid ([`Self::lane_stencil`],
-    /// or one an earlier call filled): the same stencil, built where it is used. (P2G keeps
-    /// one per task: returning it made the compiler copy every group's 800 bytes out with a
-    /// memcpy.)
+    /// or one an earlier call filled): the same stencil, built where it is used. P2G, G2P and
+    /// the advection keep one per task: returned, P2G's was copied out with a memcpy every
+    /// group, and a fresh one per call writes its 800 bytes of defaults each time.
     #[inline(always)]
     pub fn at_lanes_in(&self, xs: [Lanes; 3], st: &mut LaneStencil) {
         assert!(self.lanes_fit, "lane stencils: a {:?} grid has samples beyond 32-bit indices", self.n);

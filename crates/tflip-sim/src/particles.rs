@@ -252,7 +252,7 @@ mod tests {
     #[test]
     fn lane_cell_lookup_is_cell_index_of() {
         let dims = GridDims::new([7, 5, 3], 0.1);
-        let n = [7, 5, 3];
+        let n = dims.n();
         let mut coords = vec![0.0, 1e-9 * dims.h, f64::INFINITY, f64::NAN, 1e300, 3e9];
         for a in 0..3 {
             for k in 0..=n[a] + 1 {
