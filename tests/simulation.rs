@@ -659,6 +659,14 @@ fn p2g_is_the_one_particle_accumulation() {
     for far in [1e12, -1e12] {
         p.push([0.3, far, 0.4], [0.1, 0.2, 0.3]);
     }
+    // Inside, on cell faces and centres: samples of weight 0 on some lattices (skipped, or
+    // added as +0), with a velocity of −0 and one not finite (whose samples of weight 0 must
+    // stay untouched).
+    for (k, v) in [[-0.0, 0.5, -0.0], [1.0, f64::NAN, -2.0], [-0.0, -0.0, -0.0]].into_iter().enumerate() {
+        for x in [[2.0, 3.5, 2.0], [3.0, 2.0, 4.5], [2.5, 2.5, 3.0 + k as f64]] {
+            p.push(x.map(|c| c * d.h), v);
+        }
+    }
     let bins = sort_by_cell(&mut p, &d);
     let bits = |v: &StaggeredVelocity, layout| {
         velocity_components(&d, layout).iter().flat_map(|c| v.component(c.storage).iter().map(|u| u.to_bits())).collect::<Vec<_>>()

@@ -827,6 +827,76 @@ impl LaneStencil {
     pub fn inv_weight_sum_cells(&self) -> Option<Lanes> {
         (!self.interior).then(|| self.inv[0][1] * self.inv[1][1] * self.inv[2][1])
     }
+    /// [`Self::block`] of an interior group (every step 1), as runs of two x-adjacent
+    /// samples ([`InteriorBlock`]); `None` for a group with a point at or past a wall.
+    #[inline(always)]
+    pub fn interior_block(&self, l: &Lattice) -> Option<InteriorBlock> {
+        if !self.interior {
+            return None;
+        }
+        let h = l.half.map(usize::from);
+        let (sx, sxy) = (l.shape[0], l.plane());
+        let [first, ..] = self.blocks_at(h, sx, sxy);
+        Some(InteriorBlock { first, y: self.first[1][h[1]], sx, sxy, w: self.weights_at(h) })
+    }
+}
+
+/// [`LaneBlock`] of an interior group: every step is one sample, so each lane's block is
+/// four runs of two x-adjacent samples, one per `(ky, kz)`, and P2G adds a run's two
+/// accumulators with one vector operation. The indices and weights are the lane block's
+/// (`layout::tests::lane_stencils_are_the_point_stencils` compares them); its fields are
+/// private for the same reason.
+#[derive(Clone, Copy, Debug)]
+pub struct InteriorBlock {
+    first: [u32; LANES],
+    /// The y index of each lane's first sample.
+    y: [u32; LANES],
+    sx: usize,
+    sxy: usize,
+    /// Per axis, the two samples' weights.
+    w: [[Lanes; 2]; 3],
+}
+
+impl InteriorBlock {
+    /// Lane `l`'s first sample (its smallest index).
+    #[inline(always)]
+    pub fn first(&self, l: usize) -> usize {
+        self.first[l] as usize
+    }
+    /// Lane `l`'s last sample (its largest index).
+    #[inline(always)]
+    pub fn last(&self, l: usize) -> usize {
+        self.first(l) + 1 + self.sx + self.sxy
+    }
+    /// Lane `l`'s sample `(0, ky, kz)` of the block (the first of its run); the run's second
+    /// sample is the next index.
+    #[inline(always)]
+    pub fn run(&self, l: usize, ky: usize, kz: usize) -> usize {
+        self.first(l) + ky * self.sx + kz * self.sxy
+    }
+    /// The y index of lane `l`'s samples `(·, ky, ·)`.
+    #[inline(always)]
+    pub fn y(&self, l: usize, ky: usize) -> usize {
+        self.y[l] as usize + ky
+    }
+    /// Lane `l`'s weights of the run `(ky, kz)`: the lane block's weights
+    /// `kx + 2 ky + 4 kz` for `kx = 0, 1`, computed as it computes them: each is
+    /// [`Self::x_weights`]` · `[`Self::yz_weight`].
+    #[inline(always)]
+    pub fn run_weights(&self, l: usize, ky: usize, kz: usize) -> [f64; 2] {
+        let yz = self.yz_weight(l, ky, kz);
+        self.x_weights(l).map(|wx| wx * yz)
+    }
+    /// Lane `l`'s two weights along x.
+    #[inline(always)]
+    pub fn x_weights(&self, l: usize) -> [f64; 2] {
+        [self.w[0][0].0[l], self.w[0][1].0[l]]
+    }
+    /// Lane `l`'s weight of the run `(ky, kz)` in y and z.
+    #[inline(always)]
+    pub fn yz_weight(&self, l: usize, ky: usize, kz: usize) -> f64 {
+        self.w[1][ky].0[l] * self.w[2][kz].0[l]
+    }
 }
 
 /// The 2×2×2 blocks of a group's points on one lattice ([`LaneStencil::block`]): per lane,
@@ -1204,6 +1274,26 @@ mod tests {
                             lb.offsets(j).iter().zip(lb.weights()).map(|(o, w)| (lb.first(j) + o, w.0[j].to_bits())).collect();
                         assert_eq!(lv, pv, "group {gi} lane {j} on {l:?}, rows {rows:?}: block");
                         assert_eq!((lb.first(j), lb.last(j)), (pb.first(), pb.last()), "group {gi} lane {j} on {l:?}: block bounds");
+                    }
+                }
+                // The interior form of the whole block: the same samples and weights.
+                let lb = lanes.block(&l);
+                match lanes.interior_block(&l) {
+                    None => assert!(!lanes.interior, "group {gi}: an interior group without its interior block"),
+                    Some(ib) => {
+                        assert!(lanes.interior, "group {gi}: an interior block of a group at a wall");
+                        for j in 0..LANES {
+                            let mut runs = vec![];
+                            for s in 0..8 {
+                                let (kx, ky, kz) = (s & 1, (s >> 1) & 1, s >> 2);
+                                runs.push((ib.run(j, ky, kz) + kx, ib.run_weights(j, ky, kz)[kx].to_bits()));
+                                assert_eq!(ib.y(j, ky), staggered_cell(l.shape, ib.run(j, ky, kz))[1] as usize, "group {gi} lane {j}: row");
+                            }
+                            let want: Vec<(usize, u64)> =
+                                lb.offsets(j).iter().zip(lb.weights()).map(|(o, w)| (lb.first(j) + o, w.0[j].to_bits())).collect();
+                            assert_eq!(runs, want, "group {gi} lane {j} on {l:?}: interior block");
+                            assert_eq!((ib.first(j), ib.last(j)), (lb.first(j), lb.last(j)), "group {gi} lane {j} on {l:?}: bounds");
+                        }
                     }
                 }
             }

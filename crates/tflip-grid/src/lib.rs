@@ -21,5 +21,5 @@ pub use cells::{CellClass, CellClasses, RowExtents};
 pub use dims::{offset, Axis, Cell, GridDims};
 pub use fields::{EdgeField, FaceField, StaggeredVelocity};
 pub use lanes::{Lanes, Real, LANES};
-pub use layout::{staggered_cell, LaneBlock, LaneStencil, Lattice, Layout, Offset27, PointStencil, Stencil, StencilGrid};
+pub use layout::{staggered_cell, InteriorBlock, LaneBlock, LaneStencil, Lattice, Layout, Offset27, PointStencil, Stencil, StencilGrid};
 pub use tensor::{Tensor, TensorError, TensorField, WestinMeasures};

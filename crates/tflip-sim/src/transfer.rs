@@ -29,7 +29,8 @@
 //! (`tests/simulation.rs::p2g_is_the_one_particle_accumulation` restates that order). The
 //! particles of a task are taken [`LANES`] at a time: one [`LaneStencil`] gives the group's
 //! weights (lane by lane, each particle's own bits), then each particle adds its samples, in
-//! lane order. (The split
+//! lane order; an interior group adds each run of two x-adjacent samples' sums at once
+//! ([`tflip_grid::InteriorBlock`]). (The split
 //! replaced one by lattices, which recomputed every particle's stencil per group: pool P2G
 //! 17.9 / 16.8 → 16.1 / 15.1 ms, face + edge 5.3 scene 2.67 → 2.51 ms.)
 use crate::particles::{CellBins, Particles};
@@ -73,15 +74,13 @@ fn split_planes<'a, T>(mut v: &'a mut [T], plane: usize, ranges: &[(usize, usize
     out
 }
 
-/// Accumulator of one sample: weight sum, then the weighted sums of up to two components.
-type Acc = [f64; 3];
-
-/// One job's accumulator planes for one block: written by the block's row parts at once
-/// (each part writes only its own sample rows), so it is a pointer and a length, never a
-/// `&mut` slice two tasks could hold.
+/// One job's accumulator planes for one block: per sample `W` sums (the weights, then the
+/// weighted components: `W` is 2 on a face lattice, 3 on an edge lattice), written by the
+/// block's row parts at once (each part writes only its own sample rows), so it is a pointer
+/// and a length in `f64`s, never a `&mut` slice two tasks could hold.
 #[derive(Clone, Copy)]
 struct Slab {
-    ptr: *mut Acc,
+    ptr: *mut f64,
     len: usize,
 }
 
@@ -91,17 +90,24 @@ unsafe impl Send for Slab {}
 unsafe impl Sync for Slab {}
 
 /// Add the weights of one group's particles (lanes `0..count`, in lane order) on `lattice`
-/// to their samples in `a` (sample `idx` at `a[idx − off]`): per particle the weight sum,
-/// then the weighted components `c` (one or two), in the block's visit order, samples of
-/// weight 0 skipped. With `CLIP`, only the samples whose y index lies in `rows` are written
-/// (the others get weight 0, so are skipped). Each particle's weights and products are those
-/// of its own [`PointStencil::block`]: the same bits as one particle at a time.
+/// to their samples in `a` (sample `idx` at `a[W (idx − off) ..][..W]`, `W = N + 1`): per
+/// particle the weight, then the weighted components `c` (one or two), samples of weight 0
+/// skipped. With `CLIP`, only the samples whose y index lies in `rows` are written (the
+/// others get weight 0, so are skipped). Each particle's weights and products are those of
+/// its own [`PointStencil::block`]: the same bits as one particle at a time.
+///
+/// An interior group ([`LaneStencil::interior_block`]) adds each run of two x-adjacent
+/// samples' `2W` sums at once. There a sample of weight 0 (a point exactly on a sample
+/// plane) is added `+0` instead of skipped: an accumulator starts at `+0` and never becomes
+/// `−0` (a sum of two values is `−0` only if both are), and `s + (+0)` is `s` for every other
+/// `s`, so the bits are those of the skip; the product is taken only for a weight other than
+/// 0, as the skip takes it. Only a clipped row is not written at all (another task owns it).
 ///
 /// # Safety
 /// No other thread reads or writes the samples this call writes while it runs (the slab's
 /// memory stays allocated).
 #[inline(always)]
-unsafe fn accumulate<const N: usize, const CLIP: bool>(
+unsafe fn accumulate<const N: usize, const W: usize, const CLIP: bool>(
     st: &LaneStencil,
     lattice: &Lattice,
     a: Slab,
@@ -110,21 +116,59 @@ unsafe fn accumulate<const N: usize, const CLIP: bool>(
     rows: &std::ops::Range<usize>,
     count: usize,
 ) {
+    const { assert!(W == N + 1) };
+    if let Some(b) = st.interior_block(lattice) {
+        for l in 0..count {
+            // One bounds check for the block (this is P2G's innermost loop): every run
+            // below lies in `b.first(l) ..= b.last(l)`.
+            let first = b.first(l);
+            assert!(first >= off && W * (b.last(l) + 1 - off) <= a.len, "P2G: a block outside its slab");
+            // Per sum of a run: its factor after the weight (1 for the weight, the component
+            // for a weighted component; `w · 1` is `w`).
+            let factor: [[f64; W]; 2] = [0; 2].map(|_| std::array::from_fn(|t| if t == 0 { 1.0 } else { c[t - 1].0[l] }));
+            // Each sum's x weight: a run's weights are these times its y-z weight
+            // (`InteriorBlock::run_weights`).
+            let wx: [[f64; W]; 2] = b.x_weights(l).map(|w| [w; W]);
+            let (r0, r1) = (rows.start, rows.end);
+            for kz in 0..2 {
+                for ky in 0..2 {
+                    if CLIP && !(r0..r1).contains(&b.y(l, ky)) {
+                        continue;
+                    }
+                    let yz = b.yz_weight(l, ky, kz);
+                    let mut add = [[0.0; W]; 2];
+                    for kx in 0..2 {
+                        for t in 0..W {
+                            let w = wx[kx][t] * yz;
+                            add[kx][t] = if w != 0.0 { w * factor[kx][t] } else { 0.0 };
+                        }
+                    }
+                    // SAFETY: the run's two samples lie in the block (see above), so in the
+                    // slab; the caller guarantees no other thread touches them.
+                    let run = unsafe { &mut *(a.ptr.add(W * (b.run(l, ky, kz) - off)) as *mut [[f64; W]; 2]) };
+                    for kx in 0..2 {
+                        for t in 0..W {
+                            run[kx][t] += add[kx][t];
+                        }
+                    }
+                }
+            }
+        }
+        return;
+    }
     let b = if CLIP { st.block_in_rows(lattice, rows) } else { st.block(lattice) };
     let w = b.weights();
     let wc: [[Lanes; 8]; N] = std::array::from_fn(|k| w.map(|w| w * c[k]));
     for l in 0..count {
-        // One bounds check for the 8 samples (this is P2G's innermost loop): every index
-        // below is in `b.first(l) ..= b.last(l)`.
         let first = b.first(l);
-        assert!(first >= off && b.last(l) - off < a.len, "P2G: a block outside its slab");
-        let base = unsafe { a.ptr.add(first - off) };
+        assert!(first >= off && W * (b.last(l) + 1 - off) <= a.len, "P2G: a block outside its slab");
+        let base = unsafe { a.ptr.add(W * (first - off)) };
         for (s, o) in b.offsets(l).into_iter().enumerate() {
             if w[s].0[l] != 0.0 {
                 // SAFETY: `first + o ∈ first ..= b.last(l)` (a block's samples, see
                 // `LaneBlock`), so it lies in the slab (asserted above); the caller
                 // guarantees no other thread touches this sample.
-                let acc = unsafe { &mut *base.add(o) };
+                let acc = unsafe { &mut *(base.add(W * o) as *mut [f64; W]) };
                 acc[0] += w[s].0[l];
                 for k in 0..N {
                     acc[1 + k] += wc[k][s].0[l];
@@ -162,12 +206,11 @@ impl Kernel for P2gTask<'_> {
                     // only (`clip`; an unsplit block's one task writes all of them): no
                     // other task of the pass touches them.
                     unsafe {
-                        // A face lattice's job has one component: its third sum is never read.
                         match (two, self.clip) {
-                            (true, true) => accumulate::<2, true>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
-                            (true, false) => accumulate::<2, false>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
-                            (false, true) => accumulate::<1, true>(st, &lattice, slab, off, [v[c[0]]], rows, count),
-                            (false, false) => accumulate::<1, false>(st, &lattice, slab, off, [v[c[0]]], rows, count),
+                            (true, true) => accumulate::<2, 3, true>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
+                            (true, false) => accumulate::<2, 3, false>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
+                            (false, true) => accumulate::<1, 2, true>(st, &lattice, slab, off, [v[c[0]]], rows, count),
+                            (false, false) => accumulate::<1, 2, false>(st, &lattice, slab, off, [v[c[0]]], rows, count),
                         }
                     }
                 }
@@ -195,11 +238,13 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
     // module docs), and those all the blocks `first_block..=last_block` write.
     let block_planes = |b: usize, planes: usize| ((2 * b).saturating_sub(1), (2 * b + 3).min(planes));
     let span = |planes: usize| (block_planes(first_block, planes).0, block_planes(last_block, planes).1);
-    let mut acc: Vec<Vec<Acc>> = jobs
+    // Per job, `W = 1 + components` sums per sample.
+    let width = |j: &Job| 1 + j.comps.len();
+    let mut acc: Vec<Vec<f64>> = jobs
         .iter()
         .map(|j| {
             let (lo, hi) = span(j.lattice.shape[2]);
-            vec![[0.0; 3]; (hi - lo) * j.lattice.plane()]
+            vec![0.0; width(j) * (hi - lo) * j.lattice.plane()]
         })
         .collect();
     let threads = rayon::current_num_threads();
@@ -220,7 +265,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                     (z0 - lo, z1 - lo)
                 })
                 .collect();
-            for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, job.lattice.plane(), &ranges)) {
+            for (slab, chunk) in slabs.iter_mut().zip(split_planes(a, width(job) * job.lattice.plane(), &ranges)) {
                 slab.push(Slab { ptr: chunk.as_mut_ptr(), len: chunk.len() });
             }
         }
@@ -235,9 +280,12 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
         let mut tasks: Vec<(usize, std::ops::Range<usize>, bool, usize)> = Vec::new();
         for (k, &b) in ids.iter().enumerate() {
             let count = block_particles(b).len();
-            // Parts: threads × the block's share of the pass's particles, rounded; on 2
-            // threads a block with more than 3/4 of them is split, balanced blocks are not.
-            let parts = if total == 0 { 1 } else { ((2 * threads * count + total) / (2 * total)).clamp(1, ny) };
+            // Parts: twice the threads × the block's share of the pass's particles, rounded
+            // (on 2 threads a block with 3/8 of them or more is split), and one on one
+            // thread. Each task is its own piece of work (`with_max_len(1)`): rayon's
+            // default halving had put the dam's two large blocks of a pass on one thread
+            // (5.5 ms on 2 threads against 7.7 on one).
+            let parts = if total == 0 || threads == 1 { 1 } else { ((4 * threads * count + total) / (2 * total)).clamp(1, ny) };
             if parts == 1 {
                 tasks.push((b, 0..usize::MAX, false, k));
                 continue;
@@ -259,7 +307,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             }
         }
         let slabs = &slabs;
-        tasks.into_par_iter().for_each(|(b, rows, clip, k)| {
+        tasks.into_par_iter().with_max_len(1).for_each(|(b, rows, clip, k)| {
             // The task's jobs as the particle loop reads them: plain values (lattice, first
             // sample of the slab, the velocity components summed), no lookups per particle.
             let kernels: Vec<(Lattice, usize, [usize; 2], bool, Slab)> = jobs
@@ -282,7 +330,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
         let (lo, hi) = span(job.lattice.shape[2]);
         for (s, &(_, k)) in job.comps.iter().enumerate() {
             let dst = &mut out.component_mut(comps[k].storage)[lo * job.lattice.plane()..hi * job.lattice.plane()];
-            dst.par_iter_mut().zip(a.par_iter()).for_each(|(u, r)| {
+            dst.par_iter_mut().zip(a.par_chunks_exact(width(job))).for_each(|(u, r)| {
                 *u = if r[0] > 0.0 { r[1 + s] / r[0] } else { 0.0 };
             });
         }
