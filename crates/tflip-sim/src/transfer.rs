@@ -102,12 +102,16 @@ unsafe impl Sync for Slab {}
 /// `−0` (a sum of two values is `−0` only if both are), and `s + (+0)` is `s` for every other
 /// `s`, so the bits are those of the skip; the product is taken only for a weight other than
 /// 0, as the skip takes it. Only a clipped row is not written at all (another task owns it).
+/// With `FINITE` (every component of the group finite, checked by the caller) the products
+/// are taken for every weight: a weight of 0 times a finite value is `±0`, which leaves an
+/// accumulator's bits as `+0` does, so only a group with a non-finite component needs the
+/// test per sum.
 ///
 /// # Safety
 /// No other thread reads or writes the samples this call writes while it runs (the slab's
 /// memory stays allocated).
 #[inline(always)]
-unsafe fn accumulate<const N: usize, const W: usize, const CLIP: bool>(
+unsafe fn accumulate<const N: usize, const W: usize, const CLIP: bool, const FINITE: bool>(
     st: &LaneStencil,
     lattice: &Lattice,
     a: Slab,
@@ -140,7 +144,7 @@ unsafe fn accumulate<const N: usize, const W: usize, const CLIP: bool>(
                     for kx in 0..2 {
                         for t in 0..W {
                             let w = wx[kx][t] * yz;
-                            add[kx][t] = if w != 0.0 { w * factor[kx][t] } else { 0.0 };
+                            add[kx][t] = if FINITE || w != 0.0 { w * factor[kx][t] } else { 0.0 };
                         }
                     }
                     // SAFETY: the run's two samples lie in the block (see above), so in the
@@ -201,16 +205,23 @@ impl Kernel for P2gTask<'_> {
                 self.grid.at_lanes_in(lane_group(&self.p.x[g..g + count]), &mut st);
                 let st = &st;
                 let v = lane_group(&self.p.v[g..g + count]);
+                // The padding lanes copy the last particle, so they add nothing new here.
+                let finite = v.iter().all(|c| c.0.iter().all(|x| x.is_finite()));
                 for &(lattice, off, c, two, slab) in self.kernels {
                     // SAFETY: this task writes the samples of its block's slabs in its rows
                     // only (`clip`; an unsplit block's one task writes all of them): no
                     // other task of the pass touches them.
                     unsafe {
-                        match (two, self.clip) {
-                            (true, true) => accumulate::<2, 3, true>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
-                            (true, false) => accumulate::<2, 3, false>(st, &lattice, slab, off, [v[c[0]], v[c[1]]], rows, count),
-                            (false, true) => accumulate::<1, 2, true>(st, &lattice, slab, off, [v[c[0]]], rows, count),
-                            (false, false) => accumulate::<1, 2, false>(st, &lattice, slab, off, [v[c[0]]], rows, count),
+                        let (one, both) = ([v[c[0]]], [v[c[0]], v[c[1]]]);
+                        match (two, self.clip, finite) {
+                            (true, true, true) => accumulate::<2, 3, true, true>(st, &lattice, slab, off, both, rows, count),
+                            (true, true, false) => accumulate::<2, 3, true, false>(st, &lattice, slab, off, both, rows, count),
+                            (true, false, true) => accumulate::<2, 3, false, true>(st, &lattice, slab, off, both, rows, count),
+                            (true, false, false) => accumulate::<2, 3, false, false>(st, &lattice, slab, off, both, rows, count),
+                            (false, true, true) => accumulate::<1, 2, true, true>(st, &lattice, slab, off, one, rows, count),
+                            (false, true, false) => accumulate::<1, 2, true, false>(st, &lattice, slab, off, one, rows, count),
+                            (false, false, true) => accumulate::<1, 2, false, true>(st, &lattice, slab, off, one, rows, count),
+                            (false, false, false) => accumulate::<1, 2, false, false>(st, &lattice, slab, off, one, rows, count),
                         }
                     }
                 }
