@@ -895,12 +895,12 @@ impl InteriorBlock {
     }
     /// Lane `l`'s two weights along x.
     #[inline(always)]
-    pub fn x_weights(&self, l: usize) -> [f64; 2] {
+    fn x_weights(&self, l: usize) -> [f64; 2] {
         [self.w[0][0].0[l], self.w[0][1].0[l]]
     }
     /// Lane `l`'s weight of the run `(ky, kz)` in y and z.
     #[inline(always)]
-    pub fn yz_weight(&self, l: usize, ky: usize, kz: usize) -> f64 {
+    fn yz_weight(&self, l: usize, ky: usize, kz: usize) -> f64 {
         self.w[1][ky].0[l] * self.w[2][kz].0[l]
     }
 }

@@ -130,20 +130,18 @@ unsafe fn accumulate<const N: usize, const W: usize, const CLIP: bool, const FIN
             // Per sum of a run: its factor after the weight (1 for the weight, the component
             // for a weighted component; `w · 1` is `w`).
             let factor: [[f64; W]; 2] = [0; 2].map(|_| std::array::from_fn(|t| if t == 0 { 1.0 } else { c[t - 1].0[l] }));
-            // Each sum's x weight: a run's weights are these times its y-z weight
-            // (`InteriorBlock::run_weights`).
-            let wx: [[f64; W]; 2] = b.x_weights(l).map(|w| [w; W]);
             let (r0, r1) = (rows.start, rows.end);
             for kz in 0..2 {
                 for ky in 0..2 {
                     if CLIP && !(r0..r1).contains(&b.y(l, ky)) {
                         continue;
                     }
-                    let yz = b.yz_weight(l, ky, kz);
+                    // The run's two weights, as the lane block computes them.
+                    let rw = b.run_weights(l, ky, kz);
                     let mut add = [[0.0; W]; 2];
                     for kx in 0..2 {
                         for t in 0..W {
-                            let w = wx[kx][t] * yz;
+                            let w = rw[kx];
                             add[kx][t] = if FINITE || w != 0.0 { w * factor[kx][t] } else { 0.0 };
                         }
                     }
