@@ -53,6 +53,7 @@ fn tensors_file_and_h_scaling() {
     assert!(!ok && err.contains("unknown projection method"), "{err}");
     let (ok, _, err) = tflip(&["mask", "--method", "face", "--eigenvalues", "1,1,1", "--e1", "1,1,0"]);
     assert!(!ok && err.contains("not orthonormal"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
