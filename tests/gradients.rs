@@ -215,14 +215,16 @@ fn unfolded_masks_do_not_read_fluid_or_empty() {
 }
 
 /// The velocity update's fast path, `GradientKernel`: it serves exactly the points whose
-/// `at` cell has its 3×3×3 neighbourhood inside the grid and free of solid cells, and there
+/// `at` cell lies inside the grid with no solid cell inside the grid in its 3×3×3
+/// neighbourhood (on the grid's border too, where the cells past it are solid), and there
 /// gives `Point::statuses` and `t_gradient_values` on the free components bit for bit — for
 /// every method, pressures held in fluid cells (the update) and in empty ones (the surface
-/// pressure), on grids with a few solid cells scattered through them.
+/// pressure), on grids with a few solid cells scattered through them; it calls a point far
+/// from solids exactly when that neighbourhood is also inside the grid.
 #[test]
 fn the_gradient_kernel_is_the_general_update() {
     use tflip::grid::layout::velocity_points;
-    use tflip::ops::gradient::{t_gradient_values, GradientKernel};
+    use tflip::ops::gradient::{t_gradient_values, GradientKernel, KernelTables};
     for seed in 0..3 {
         // A few solid cells scattered through fluid and empty ones.
         let (classes, field) = random_world_in([9, 8, 10], 100 + seed, |r| {
@@ -238,13 +240,19 @@ fn the_gradient_kernel_is_the_general_update() {
         let mut rng = common::Rng::new(200 + seed);
         let ctx = OpContext::new(&classes, &field);
         let p: Vec<f64> = (0..dims.num_cells()).map(|_| rng.uniform() * 4.0 - 2.0).collect();
+        let no_solid_inside = |at: [i64; 3]| {
+            dims.try_index(at).is_some()
+                && Offset27::all().all(|o| dims.try_index(o.cell(at)).is_none_or(|i| classes.classes[i] != CellClass::Solid))
+        };
         let clear = |at: [i64; 3]| {
             let n = dims.n();
             (0..3).all(|d| at[d] >= 1 && at[d] + 2 <= n[d] as i64) && Offset27::all().all(|o| classes.get(o.cell(at)) != CellClass::Solid)
         };
         for method in every_method() {
             let kernel = GradientKernel::new(method, &ctx);
-            let (mut served, mut points) = (0, 0);
+            // The simulator's kernels read tables built once for every border position.
+            let shared = GradientKernel::with_tables(method, &ctx, std::sync::Arc::new(KernelTables::new(method, dims.h)));
+            let (mut served, mut on_border, mut points) = (0, 0, 0);
             for held in [CellClass::Fluid, CellClass::Empty] {
                 let q = |c: [i64; 3]| dims.try_index(c).map_or(0.0, |i| if classes.classes[i] == held { p[i] } else { 0.0 });
                 for pl in velocity_points(&dims, method.layout()) {
@@ -252,11 +260,15 @@ fn the_gradient_kernel_is_the_general_update() {
                     for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
                         let point = Point::of_sample(pl.components[0].storage, at);
                         let got = kernel.values(&point, &comps, held, &p);
+                        let bits = |v: &Option<([ComponentStatus; 3], [f64; 3])>| v.map(|(s, g)| (s, g.map(f64::to_bits)));
+                        assert_eq!(bits(&shared.values(&point, &comps, held, &p)), bits(&got), "{method} {point:?}: shared tables");
+                        assert_eq!(shared.far_from_solids(&point), kernel.far_from_solids(&point), "{method} {point:?}");
                         points += 1;
-                        assert_eq!(got.is_some(), clear(at), "{method} {point:?}: served");
+                        assert_eq!(got.is_some(), no_solid_inside(at), "{method} {point:?}: served");
                         assert_eq!(kernel.far_from_solids(&point), clear(at), "{method} {point:?}");
                         let Some((statuses, g)) = got else { continue };
                         served += 1;
+                        on_border += usize::from(!clear(at));
                         assert_eq!(statuses, point.statuses(&ctx), "{method} {point:?}");
                         let free = statuses.map(|s| s == ComponentStatus::Free);
                         let want =
@@ -267,6 +279,8 @@ fn the_gradient_kernel_is_the_general_update() {
             }
             // The kernel is exercised: a good share of the points is served.
             assert!(served * 5 > points, "{method}: {served} of {points} points served");
+            // Border points among them (the grid is 8–10 cells wide: most layers touch it).
+            assert!(on_border * 3 > served, "{method}: {on_border} of {served} served points on the border");
         }
     }
 }

@@ -25,6 +25,7 @@
 use crate::linform::LinForm;
 use crate::method::{Method, TangentialAverage};
 use crate::point::{corner_pairs, weighted_tensor_sum, CellView, ComponentStatus, OpContext, Point};
+use std::sync::Arc;
 use tflip_grid::{offset, Axis, Cell, CellClass};
 
 /// `w (q(plus) − q(minus))` for adjacent cells, or nothing if either is solid.
@@ -185,31 +186,58 @@ fn combine(
     g
 }
 
-/// Every cell open: what [`GradientKernel`] takes the translated terms from.
-struct AllOpen(f64);
-impl CellView for AllOpen {
-    fn h(&self) -> f64 {
-        self.0
+/// The 3×3×3 neighbourhood of a cell with no solid cell inside the grid, around the
+/// reference cell `[1, 1, 1]`: the cells past the grid's border (solid, as
+/// [`tflip_grid::CellClasses::get`] has them) are those the border code marks, every other
+/// cell open. What [`GradientKernel`] takes the translated terms from.
+struct BorderView {
+    h: f64,
+    /// Bit `2d`: the cell lies on the grid's low border along axis `d`; bit `2d + 1`: on the
+    /// high one (both on a grid one cell wide).
+    code: u8,
+}
+impl BorderView {
+    fn outside(&self, c: Cell) -> bool {
+        (0..3).any(|d| (c[d] < 1 && self.code & (1 << (2 * d)) != 0) || (c[d] > 1 && self.code & (2 << (2 * d)) != 0))
     }
-    fn class(&self, _: Cell) -> CellClass {
-        CellClass::Fluid
+}
+impl CellView for BorderView {
+    fn h(&self) -> f64 {
+        self.h
+    }
+    fn class(&self, c: Cell) -> CellClass {
+        if self.outside(c) {
+            CellClass::Solid
+        } else {
+            CellClass::Fluid
+        }
     }
     fn tensor(&self, _: Cell) -> &nalgebra::Matrix3<f64> {
         unreachable!("the raw gradient reads no tensor")
     }
 }
 
-/// One kind of point (faces normal to an axis, edges along one, corners) translated to the
-/// origin: its incident cells and each raw gradient component's terms, as linear cell
-/// offsets from the point's `at` cell.
+/// One kind of point (faces normal to an axis, edges along one, corners) at one border
+/// position, translated to the origin: its incident cells (and which lie past the border),
+/// the terms of its tensor and of each raw gradient component, each cell as its position in
+/// the `at` cell's 3×3×3 block (`(o_x + 1) + 3 (o_y + 1) + 9 (o_z + 1)` for the offset `o`;
+/// independent of the grid's size, which [`GradientKernel`] turns into linear offsets). Only cells inside the grid are ever read through an offset: a
+/// term's cells and the tensor's are open ([`diff`], [`Point::tensor_terms`]), and an
+/// incident cell past the border is taken as solid without reading it.
 struct TranslatedPoint {
-    incident: [isize; 8],
+    incident: [u8; 8],
     n_incident: usize,
-    /// The weight of each incident tensor in the point tensor: every incident cell is open
-    /// ([`Point::tensor_terms`] at a point of the kernel).
-    tensor_weight: f64,
-    terms: [Vec<(isize, f64)>; 3],
+    outside: [bool; 8],
+    /// [`Point::tensor_terms`]: the open incident cells, each with its weight.
+    tensor: [(u8, f64); 8],
+    n_tensor: usize,
+    /// Per raw gradient component, its terms and their count.
+    terms: [([(u8, f64); MAX_TERMS], usize); 3],
 }
+
+/// The most terms of one raw gradient component: an edge's component along it, four
+/// incident cells' central differences of two adjacent differences each.
+const MAX_TERMS: usize = 16;
 
 /// The point kinds' slots in [`GradientKernel`]: faces by axis, edges by axis, corners.
 fn kind(point: &Point) -> usize {
@@ -220,33 +248,58 @@ fn kind(point: &Point) -> usize {
     }
 }
 
+/// A cell's [`BorderView`] code, or [`NOT_SERVED`].
+const NOT_SERVED: u8 = u8::MAX;
+
 /// [`Point::statuses`] and [`t_gradient_values`] at the many points of one grid a velocity
-/// update visits. Where a point's `at` cell has its whole 3×3×3 neighbourhood inside the
-/// grid and free of solids — every cell the point's statuses, tensor and gradient read lies
-/// there — the raw gradient's terms are those of any other such point translated (the
-/// solid rules drop or re-weight nothing), so they are taken once per kind of point from
-/// [`raw_gradient_each`] (on a grid with every cell open) and read at each point by linear
-/// index; the statuses are [`Point::statuses_given`] of the incident classes read by index,
-/// and the sum is [`t_gradient_values`]' own. Same terms, same order, same bits. Elsewhere
-/// ([`Self::values`] returns `None`) the caller takes the general functions. The kernel
-/// holds the context it was built for, so its flags cannot be read against other classes.
+/// update visits. Where a point's `at` cell has no solid cell inside the grid in its 3×3×3
+/// neighbourhood — every cell the point's statuses, tensor and gradient read lies there —
+/// the raw gradient's and the tensor's terms are those of any other such point at the same
+/// position relative to the grid's border (inside, or on the low or high border along each
+/// axis: the cells past the border are solid, the others open) translated, so they are
+/// taken once per border position and kind of point from [`raw_gradient_each`] and
+/// [`Point::tensor_terms`] (on a [`BorderView`]) and read at each point by linear index; the
+/// statuses are [`Point::statuses_given`] of the incident classes read by index (solid past
+/// the border), and the sum is [`t_gradient_values`]' own. Same terms, same order, same
+/// bits. Elsewhere — near a solid cell inside the grid, or at a point whose `at` cell is
+/// past the border ([`Self::values`] returns `None`) — the caller takes the general
+/// functions. The kernel holds the context it was built for, so its codes cannot be read
+/// against other classes.
 pub struct GradientKernel<'a> {
     ctx: OpContext<'a>,
     method: Method,
-    /// Per cell: its 3×3×3 neighbourhood is inside the grid and holds no solid cell.
-    open: Vec<bool>,
-    kinds: [Option<TranslatedPoint>; 7],
+    /// Per cell: its border code when no cell of its 3×3×3 neighbourhood inside the grid is
+    /// solid, else [`NOT_SERVED`].
+    code: Vec<u8>,
+    /// The linear offset of each position in a cell's 3×3×3 block.
+    block: [isize; 27],
+    tables: Arc<KernelTables>,
 }
 
-impl<'a> GradientKernel<'a> {
-    pub fn new(method: Method, ctx: &OpContext<'a>) -> Self {
-        let dims = ctx.dims;
-        let n = dims.n();
-        let (nx, nxy) = (n[0] as isize, (n[0] * n[1]) as isize);
-        let linear = |o: Cell| o[0] as isize + nx * o[1] as isize + nxy * o[2] as isize;
+/// The translated points a [`GradientKernel`] reads, per border code and kind of point, for
+/// one method and cell size: they depend on nothing else, so the kernels of one simulation
+/// share them ([`GradientKernel::with_tables`]; building them was most of a kernel's cost).
+pub struct KernelTables {
+    method: Method,
+    h: f64,
+    /// Per border code (`None` for codes not built), per kind of point.
+    kinds: Vec<Option<[Option<TranslatedPoint>; 7]>>,
+}
+
+impl KernelTables {
+    /// The tables of every border code.
+    pub fn new(method: Method, h: f64) -> Self {
+        Self::for_codes(method, h, &[true; 64])
+    }
+
+    /// The cell size the tables are built for.
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+
+    /// The tables of the codes with `present[code]`.
+    fn for_codes(method: Method, h: f64, present: &[bool; 64]) -> Self {
         let reference: Cell = [1, 1, 1];
-        let all_open = AllOpen(dims.h);
-        let mut kinds: [Option<TranslatedPoint>; 7] = Default::default();
         let mut points = vec![
             Point::Face { axis: Axis::X, at: reference },
             Point::Face { axis: Axis::Y, at: reference },
@@ -258,28 +311,73 @@ impl<'a> GradientKernel<'a> {
         if method.uses_corners() {
             points.push(Point::Corner { at: reference });
         }
-        for point in points {
+        // Positions in the 3×3×3 block.
+        let translate = |view: &BorderView, point: &Point| {
             let rel = |c: Cell| {
                 let o = [0, 1, 2].map(|d| c[d] - reference[d]);
                 assert!(o.iter().all(|v| v.abs() <= 1), "gradient kernel: {point:?} reads cell {c:?} outside its 3×3×3");
-                linear(o)
+                ((o[0] + 1) + 3 * (o[1] + 1) + 9 * (o[2] + 1)) as u8
             };
             let (cells, n_incident) = point.incident();
-            let mut incident = [0; 8];
-            for (slot, c) in incident.iter_mut().zip(&cells[..n_incident]) {
-                *slot = rel(*c);
+            let (mut incident, mut outside) = ([0; 8], [false; 8]);
+            for (k, c) in cells[..n_incident].iter().enumerate() {
+                (incident[k], outside[k]) = (rel(*c), view.outside(*c));
             }
             let terms = Axis::ALL.map(|d| {
-                let mut list = Vec::new();
-                raw_gradient_each(method, &all_open, &point, d, &mut |c, w| list.push((rel(c), w)));
-                list
+                let (mut list, mut n) = ([(0, 0.0); MAX_TERMS], 0);
+                raw_gradient_each(method, view, point, d, &mut |c, w| {
+                    assert!(n < MAX_TERMS, "gradient kernel: {point:?} has more than {MAX_TERMS} terms");
+                    list[n] = (rel(c), w);
+                    n += 1;
+                });
+                (list, n)
             });
-            let mut tensor_weight = None;
-            point.tensor_terms(&all_open, |_, w| tensor_weight = Some(w));
-            let tensor_weight = tensor_weight.expect("a point has incident cells");
-            kinds[kind(&point)] = Some(TranslatedPoint { incident, n_incident, tensor_weight, terms });
+            let (mut tensor, mut n_tensor) = ([(0, 0.0); 8], 0);
+            point.tensor_terms(view, |c, w| {
+                tensor[n_tensor] = (rel(c), w);
+                n_tensor += 1;
+            });
+            TranslatedPoint { incident, n_incident, outside, tensor, n_tensor, terms }
+        };
+        let kinds = (0..64u8)
+            .map(|code| {
+                present[code as usize].then(|| {
+                    let view = BorderView { h, code };
+                    let mut kinds: [Option<TranslatedPoint>; 7] = Default::default();
+                    for point in &points {
+                        kinds[kind(point)] = Some(translate(&view, point));
+                    }
+                    kinds
+                })
+            })
+            .collect();
+        KernelTables { method, h, kinds }
+    }
+}
+
+impl<'a> GradientKernel<'a> {
+    /// The kernel of `ctx`, its tables built for the border codes the grid has.
+    pub fn new(method: Method, ctx: &OpContext<'a>) -> Self {
+        let code = border_codes(ctx);
+        let mut present = [false; 64];
+        for &c in code.iter().filter(|c| **c != NOT_SERVED) {
+            present[c as usize] = true;
         }
-        GradientKernel { ctx: *ctx, method, open: open_cells(ctx), kinds }
+        let tables = Arc::new(KernelTables::for_codes(method, ctx.dims.h, &present));
+        GradientKernel { ctx: *ctx, method, code, block: block_offsets(ctx), tables }
+    }
+
+    /// The kernel of `ctx` reading `tables` (built for `method` and the grid's cell size: the
+    /// same kernel as [`Self::new`]'s).
+    pub fn with_tables(method: Method, ctx: &OpContext<'a>, tables: Arc<KernelTables>) -> Self {
+        assert!(
+            tables.method == method && tables.h.to_bits() == ctx.dims.h.to_bits(),
+            "gradient kernel: tables of {} at h = {} for {method} at h = {}",
+            tables.method,
+            tables.h,
+            ctx.dims.h
+        );
+        GradientKernel { ctx: *ctx, method, code: border_codes(ctx), block: block_offsets(ctx), tables }
     }
 
     /// The context the kernel was built for (and reads).
@@ -287,23 +385,25 @@ impl<'a> GradientKernel<'a> {
         &self.ctx
     }
 
-    /// The linear index of `point`'s `at` cell and its translated kind, if the point is one
-    /// the kernel serves (its `at` cell's 3×3×3 neighbourhood inside and free of solids).
+    /// The linear index of `point`'s `at` cell, its border code and its translated kind, if
+    /// the point is one the kernel serves (its `at` cell inside the grid, with no solid cell
+    /// inside the grid in its 3×3×3 neighbourhood).
     #[inline]
-    fn translated(&self, point: &Point) -> Option<(usize, &TranslatedPoint)> {
+    fn translated(&self, point: &Point) -> Option<(usize, u8, &TranslatedPoint)> {
         let i = self.ctx.dims.try_index(point.at())?;
-        if !self.open[i] {
+        let code = self.code[i];
+        if code == NOT_SERVED {
             return None;
         }
-        self.kinds[kind(point)].as_ref().map(|k| (i, k))
+        self.tables.kinds[code as usize].as_ref()?[kind(point)].as_ref().map(|k| (i, code, k))
     }
 
-    /// True when no solid cell lies in the 3×3×3 neighbourhood of `point`'s `at` cell (so
-    /// none of its components is Neumann), as far as the kernel can tell cheaply (false
-    /// near the grid's border).
+    /// True when no solid cell lies in the 3×3×3 neighbourhood of `point`'s `at` cell, inside
+    /// the grid or past its border (so none of its components is Neumann), as far as the
+    /// kernel can tell cheaply (false near the grid's border).
     #[inline]
     pub fn far_from_solids(&self, point: &Point) -> bool {
-        self.translated(point).is_some()
+        self.translated(point).is_some_and(|(_, code, _)| code == 0)
     }
 
     /// `point`'s component statuses and the T-gradient on its free components of the cell
@@ -313,14 +413,15 @@ impl<'a> GradientKernel<'a> {
     /// serve the point.
     #[inline]
     pub fn values(&self, point: &Point, comps: &[Axis], held: CellClass, p: &[f64]) -> Option<([ComponentStatus; 3], [f64; 3])> {
-        let (at, kind) = self.translated(point)?;
+        let (at, _, kind) = self.translated(point)?;
         let ctx = &self.ctx;
         let classes = &ctx.classes.classes;
         assert_eq!(p.len(), classes.len(), "gradient kernel: one value per cell");
-        let cell = |o: isize| (at as isize + o) as usize;
+        // Only for cells inside the grid (see `TranslatedPoint`).
+        let cell = |o: u8| (at as isize + self.block[o as usize]) as usize;
         let mut incident = [CellClass::Empty; 8];
-        for (c, o) in incident.iter_mut().zip(&kind.incident[..kind.n_incident]) {
-            *c = classes[cell(*o)];
+        for k in 0..kind.n_incident {
+            incident[k] = if kind.outside[k] { CellClass::Solid } else { classes[cell(kind.incident[k])] };
         }
         let statuses = point.statuses_given(&(incident, kind.n_incident));
         let free = statuses.map(|s| s == ComponentStatus::Free);
@@ -329,17 +430,19 @@ impl<'a> GradientKernel<'a> {
         }
         let q = |i: usize| if classes[i] == held { p[i] } else { 0.0 };
         let terms = |d: Axis, f: &mut dyn FnMut(f64, f64)| {
-            for &(o, w) in &kind.terms[d.index()] {
+            let (list, n) = &kind.terms[d.index()];
+            for &(o, w) in &list[..*n] {
                 let i = cell(o);
                 f(w, q(i))
             }
         };
         let tensors = &ctx.tensors.tensors;
+        // Point::tensor: the open incident cells (inside the grid, not solid: their
+        // effective tensor is their own), each with its weight.
         let tensor = || {
-            // Point::tensor: every incident cell is open, with the same weight.
             weighted_tensor_sum(|add| {
-                for o in &kind.incident[..kind.n_incident] {
-                    add(tensors[cell(*o)].matrix(), kind.tensor_weight)
+                for &(o, w) in &kind.tensor[..kind.n_tensor] {
+                    add(tensors[cell(o)].matrix(), w)
                 }
             })
         };
@@ -347,24 +450,39 @@ impl<'a> GradientKernel<'a> {
     }
 }
 
-/// Per cell: true when its 3×3×3 neighbourhood lies inside the grid and holds no solid
-/// cell (the solid cells dilated by one along each axis in turn, and the border layer).
-fn open_cells(ctx: &OpContext) -> Vec<bool> {
+/// The linear offset of each position `(o_x + 1) + 3 (o_y + 1) + 9 (o_z + 1)` of a cell's
+/// 3×3×3 block on the grid of `ctx`.
+fn block_offsets(ctx: &OpContext) -> [isize; 27] {
+    let [nx, ny, _] = ctx.dims.n().map(|v| v as isize);
+    std::array::from_fn(|k| {
+        let k = k as isize;
+        (k % 3 - 1) + nx * ((k / 3) % 3 - 1) + nx * ny * (k / 9 - 1)
+    })
+}
+
+/// Per cell: its [`BorderView`] code when no cell of its 3×3×3 neighbourhood inside the grid
+/// is solid (the solid cells dilated by one along each axis in turn), else [`NOT_SERVED`].
+fn border_codes(ctx: &OpContext) -> Vec<u8> {
     let [nx, ny, nz] = ctx.dims.n();
     let solid: Vec<u8> = ctx.classes.classes.iter().map(|c| (*c == CellClass::Solid) as u8).collect();
     // A solid cell within ±1 along x, then y, then z: the 3×3×3 box. Each pass ORs whole
     // rows (planes) into their neighbours, contiguous slices the compiler vectorizes.
     let near = [(1, nx), (nx, ny), (nx * ny, nz)].into_iter().fold(solid, |src, (stride, len)| dilate(&src, stride, len));
-    let mut open = vec![false; near.len()];
-    for z in 1..nz.saturating_sub(1) {
-        for y in 1..ny.saturating_sub(1) {
+    // Bits 2d (low border) and 2d + 1 (high border) of coordinate `v` along an axis of `n`.
+    let border = |v: usize, n: usize, d: usize| (u8::from(v == 0) | (u8::from(v + 1 == n) << 1)) << (2 * d);
+    let mut code = vec![NOT_SERVED; near.len()];
+    for z in 0..nz {
+        for y in 0..ny {
             let row = nx * (y + ny * z);
-            for x in 1..nx.saturating_sub(1) {
-                open[row + x] = near[row + x] == 0;
+            let yz = border(y, ny, 1) | border(z, nz, 2);
+            for x in 0..nx {
+                if near[row + x] == 0 {
+                    code[row + x] = border(x, nx, 0) | yz;
+                }
             }
         }
     }
-    open
+    code
 }
 
 /// `src` ORed with its neighbours `stride` apart in runs of `len` (the array is blocks of

@@ -4,11 +4,12 @@ use crate::boundary::{for_each_point, neumann_to_solid_with};
 use crate::stats::{divergence_field, DivergenceStats};
 use serde::Serialize;
 use std::fmt;
+use std::sync::Arc;
 use std::sync::Mutex;
 use std::time::Instant;
 use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
-use tflip_ops::gradient::{t_gradient_values, GradientKernel};
+use tflip_ops::gradient::{t_gradient_values, GradientKernel, KernelTables};
 use tflip_ops::{ComponentStatus, Method, OpContext};
 
 /// Physical parameters of one projection.
@@ -199,6 +200,7 @@ impl StencilProjection {
         s: ProjectionSettings,
         solver: &dyn LinearSolver,
         guess: Option<&[f64]>,
+        tables: Option<Arc<KernelTables>>,
         assemble: impl FnOnce(&OpContext) -> TPoissonSystem,
     ) -> Result<ProjectionReport, ProjectionError> {
         let positive = |v: f64| v > 0.0 && v.is_finite();
@@ -219,7 +221,10 @@ impl StencilProjection {
         let ctx = OpContext::new(classes, tensors);
         let method = self.method;
         let t0 = Instant::now();
-        let kernel = GradientKernel::new(method, &ctx);
+        let kernel = match tables {
+            Some(t) => GradientKernel::with_tables(method, &ctx, t),
+            None => GradientKernel::new(method, &ctx),
+        };
         neumann_to_solid_with(&kernel, method, vel);
         let sys = assemble(&ctx);
         let t1 = Instant::now();
@@ -276,7 +281,7 @@ impl ProjectionBackend for StencilProjection {
         solver: &dyn LinearSolver,
         guess: Option<&[f64]>,
     ) -> Result<ProjectionReport, ProjectionError> {
-        self.project_with(classes, tensors, vel, s, solver, guess, |ctx| assemble(self.method, ctx))
+        self.project_with(classes, tensors, vel, s, solver, guess, None, |ctx| assemble(self.method, ctx))
     }
 }
 
@@ -286,11 +291,22 @@ impl ProjectionBackend for StencilProjection {
 pub struct CachedProjection {
     pub inner: StencilProjection,
     cache: Mutex<MaskCache>,
+    /// The gradient kernel's tables for the cell size of the last projection (they depend
+    /// on the method and the cell size only).
+    tables: Mutex<Option<Arc<KernelTables>>>,
 }
 
 impl CachedProjection {
     pub fn new(method: Method) -> Self {
-        CachedProjection { inner: StencilProjection { method }, cache: Mutex::new(MaskCache::new(method)) }
+        CachedProjection { inner: StencilProjection { method }, cache: Mutex::new(MaskCache::new(method)), tables: Mutex::new(None) }
+    }
+    /// The kernel tables for cell size `h`, built on first use (and again if `h` changes).
+    fn tables(&self, h: f64) -> Arc<KernelTables> {
+        let mut t = self.tables.lock().unwrap_or_else(|e| e.into_inner());
+        match &*t {
+            Some(k) if k.h().to_bits() == h.to_bits() => k.clone(),
+            _ => t.insert(Arc::new(KernelTables::new(self.inner.method, h))).clone(),
+        }
     }
 }
 
@@ -311,6 +327,7 @@ impl ProjectionBackend for CachedProjection {
         // holds only complete masks (inserted after they are computed), so it stays valid.
         let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
         let method = self.inner.method;
-        self.inner.project_with(classes, tensors, vel, s, solver, guess, |ctx| assemble_cached(method, ctx, &mut cache))
+        let tables = self.tables(classes.dims.h);
+        self.inner.project_with(classes, tensors, vel, s, solver, guess, Some(tables), |ctx| assemble_cached(method, ctx, &mut cache))
     }
 }
