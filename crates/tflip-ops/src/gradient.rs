@@ -220,10 +220,11 @@ impl CellView for BorderView {
 /// One kind of point (faces normal to an axis, edges along one, corners) at one border
 /// position, translated to the origin: its incident cells (and which lie past the border),
 /// the terms of its tensor and of each raw gradient component, each cell as its position in
-/// the `at` cell's 3×3×3 block (`(o_x + 1) + 3 (o_y + 1) + 9 (o_z + 1)` for the offset `o`;
-/// independent of the grid's size, which [`GradientKernel`] turns into linear offsets). Only cells inside the grid are ever read through an offset: a
-/// term's cells and the tensor's are open ([`diff`], [`Point::tensor_terms`]), and an
-/// incident cell past the border is taken as solid without reading it.
+/// the `at` cell's 3×3×3 block (`(o_x + 1) + 3 (o_y + 1) + 9 (o_z + 1)` for the offset `o`:
+/// independent of the grid's size, which [`GradientKernel`] turns into linear offsets).
+/// Only cells inside the grid are ever read through a position: a term's cells and the
+/// tensor's are open ([`diff`], [`Point::tensor_terms`]), and an incident cell past the
+/// border is taken as solid without reading it.
 struct TranslatedPoint {
     incident: [u8; 8],
     n_incident: usize,

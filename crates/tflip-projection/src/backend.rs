@@ -147,6 +147,12 @@ impl StencilProjection {
         self.subtract_gradient(ctx, CellClass::Empty, p_tilde_empty, vel);
     }
 
+    /// [`Self::apply_boundary_pressure`] through a kernel the caller built (on tables it
+    /// keeps, [`GradientKernel::with_tables`]).
+    pub fn apply_boundary_pressure_with(&self, kernel: &GradientKernel, p_tilde_empty: &[f64], vel: &mut StaggeredVelocity) {
+        self.subtract_gradient_with(kernel, CellClass::Empty, p_tilde_empty, vel);
+    }
+
     /// `u ← u − ∇_T q` on every free component, `q` the values of `p_tilde` in the cells of
     /// class `held` (0 elsewhere): the T-gradient of [`t_gradient_values`], each point's
     /// components together ([`GradientKernel::values`] where it serves the point).

@@ -115,7 +115,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
         }
     }
     if let Some(force) = scene.effects.top_push {
-        stages.push(Box::new(TopPush { force, projection: tflip_projection::StencilProjection { method } }));
+        stages.push(Box::new(TopPush { force, projection: tflip_projection::StencilProjection { method }, tables: None }));
     }
     stages.push(Box::new(Project {
         backend: tflip_projection::backend(method),

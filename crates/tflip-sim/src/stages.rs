@@ -138,6 +138,9 @@ impl Stage for Radial {
 pub struct TopPush {
     pub force: f64,
     pub projection: tflip_projection::StencilProjection,
+    /// The gradient kernel's tables, built on the first step (they depend on the method and
+    /// the cell size only).
+    pub tables: Option<std::sync::Arc<tflip_ops::gradient::KernelTables>>,
 }
 impl Stage for TopPush {
     fn name(&self) -> &'static str {
@@ -146,7 +149,11 @@ impl Stage for TopPush {
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
         let scale = s.dt / s.rho;
         let p: Vec<f64> = forces::top_pressure(&s.classes, self.force).into_iter().map(|v| v * scale).collect();
-        self.projection.apply_boundary_pressure(&OpContext::new(&s.classes, &s.tensors), &p, &mut s.vel);
+        let method = self.projection.method;
+        let tables =
+            self.tables.get_or_insert_with(|| std::sync::Arc::new(tflip_ops::gradient::KernelTables::new(method, s.classes.dims.h)));
+        let kernel = tflip_ops::gradient::GradientKernel::with_tables(method, &OpContext::new(&s.classes, &s.tensors), tables.clone());
+        self.projection.apply_boundary_pressure_with(&kernel, &p, &mut s.vel);
         Ok(())
     }
 }
