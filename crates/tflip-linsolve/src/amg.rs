@@ -24,7 +24,8 @@
 //!    step with the filtered matrix (strong couplings kept, weak ones lumped into the
 //!    diagonal): `P = (I − ω D_F⁻¹ A_F) T`, `ω = 4/(3 ρ̂)`, `ρ̂` a power-iteration
 //!    estimate of `ρ(D_F⁻¹ A_F)` (10 steps from a fixed start vector). Filtering keeps `P` on the
-//!    strong graph and the coarse operators sparse (complexity ≈ 1.4 instead of ≈ 3);
+//!    strong graph and the coarse operators sparse (complexity ≈ 1.4 instead of ≈ 3); with
+//!    no weak coupling (the 7-point isotropic matrix) it is the matrix itself, not a copy;
 //! 4. Galerkin coarse operator `A_c = Pᵀ A P`;
 //!
 //! until at most 400 unknowns remain (solved by dense LU with partial pivoting) or the
@@ -244,7 +245,18 @@ fn strength(a: &CsrMatrix, diag: &[f64], criterion: Strength) -> CsrMatrix {
 /// half its value (rows with large positive, i.e. repelling, couplings, as in the face
 /// method's matrices), where the diagonal is kept as it is. `a`'s diagonal is stored (the
 /// hierarchy checked it is positive).
-fn filter(a: &CsrMatrix, strong: &CsrMatrix) -> CsrMatrix {
+fn filter<'a>(a: &'a CsrMatrix, strong: &CsrMatrix) -> Cow<'a, CsrMatrix> {
+    // Nothing weak (every off-diagonal entry strong, as in the 7-point isotropic matrix): no
+    // coupling to lump, so the filtered matrix is `a`'s entries, and `a` itself is used.
+    let all_strong = (0..a.nrows).into_par_iter().with_min_len(1024).all(|i| a.row(i).0.iter().filter(|&&j| j != i).eq(strong.row(i).0));
+    if all_strong {
+        return Cow::Borrowed(a);
+    }
+    Cow::Owned(lump(a, strong))
+}
+
+/// [`filter`]'s matrix, built.
+fn lump(a: &CsrMatrix, strong: &CsrMatrix) -> CsrMatrix {
     let within_a = |rows: std::ops::Range<usize>| a.row_ptr[rows.end] - a.row_ptr[rows.start];
     CsrMatrix::par_build(
         a.nrows,
@@ -325,12 +337,11 @@ fn aggregate(s: &CsrMatrix) -> (Vec<usize>, usize) {
 }
 
 /// Power-iteration estimate of `ρ(D⁻¹A)` from a fixed start vector.
-fn spectral_radius(a: &CsrMatrix, inv_diag: &[f64]) -> f64 {
-    let n = a.nrows;
+fn spectral_radius(a: &Operator, inv_diag: &[f64]) -> f64 {
+    let n = a.nrows();
     let mut v: Vec<f64> = (0..n).map(|i| 1.0 + ((i as u64).wrapping_mul(2654435761) % 1000) as f64 / 1000.0).collect();
     let mut w = vec![0.0; n];
     let mut rho = 0.0;
-    let a = Operator::new(a);
     for _ in 0..POWER_ITERATIONS {
         let nv = crate::norm2(&v);
         if nv == 0.0 {
@@ -386,8 +397,18 @@ impl Amg {
             // weak ones lumped into the diagonal (Vaněk, Mandel & Brezina 1996), so P only
             // spreads along strong connections and the coarse operators stay sparse.
             let filtered = filter(&cur, &strong);
-            let inv_diag_f = inverse_diagonal(&filtered)?;
-            let omega = 4.0 / (3.0 * spectral_radius(&filtered, &inv_diag_f));
+            // The level's operator (its compact copy) is made now: the power iteration
+            // multiplies by it when the filtered matrix is the level's own.
+            let a_op = Operator::owned(Cow::Borrowed(&*cur));
+            let inv_diag_f = match &filtered {
+                Cow::Borrowed(_) => Cow::Borrowed(&inv_diag[..]),
+                Cow::Owned(f) => Cow::Owned(inverse_diagonal(f)?),
+            };
+            let rho = match &filtered {
+                Cow::Borrowed(_) => spectral_radius(&a_op, &inv_diag_f),
+                Cow::Owned(f) => spectral_radius(&Operator::new(f), &inv_diag_f),
+            };
+            let omega = 4.0 / (3.0 * rho);
             let t = CsrMatrix { nrows: cur.nrows, ncols: nc, row_ptr: (0..=cur.nrows).collect(), col_idx: agg, vals: vec![1.0; cur.nrows] };
             // P = S T with S = I − ω D_F⁻¹ A_F, its entries made as the product reads them.
             let p = filtered.product_map(&t, |i, k, x| {
@@ -401,7 +422,7 @@ impl Amg {
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
             let hi = gershgorin(&cur, &inv_diag);
             levels.push(Level {
-                a: Operator::owned(cur),
+                a: a_op,
                 inv_diag,
                 lo: hi / 30.0,
                 hi,
@@ -502,4 +523,67 @@ fn step(d: &mut [f64], x: &mut [f64], res: &[f64], m: &[f64], c1: f64, c2: f64, 
         .zip(x.par_chunks_mut(CHUNK))
         .zip(res.par_chunks(CHUNK).zip(m.par_chunks(CHUNK)))
         .for_each(|((d, x), (res, m))| f(d, x, res, m));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 7-point Laplacian of an `n³` grid (Dirichlet outside).
+    fn laplacian(n: usize) -> CsrMatrix {
+        let id = |x: usize, y: usize, z: usize| x + n * (y + n * z);
+        let mut rows = vec![Vec::new(); n * n * n];
+        for z in 0..n {
+            for y in 0..n {
+                for x in 0..n {
+                    let row = &mut rows[id(x, y, z)];
+                    row.push((id(x, y, z), 6.0));
+                    for (d, m) in [(x, 0), (y, 1), (z, 2)] {
+                        let at = |v: usize| match m {
+                            0 => id(v, y, z),
+                            1 => id(x, v, z),
+                            _ => id(x, y, v),
+                        };
+                        if d > 0 {
+                            row.push((at(d - 1), -1.0));
+                        }
+                        if d + 1 < n {
+                            row.push((at(d + 1), -1.0));
+                        }
+                    }
+                }
+            }
+        }
+        CsrMatrix::from_rows(n * n * n, rows)
+    }
+
+    /// Where every off-diagonal coupling is strong the filtered matrix is the matrix itself
+    /// (borrowed, not built) and it equals the one the lumping builds; where some are weak it
+    /// is the built one (weak couplings of a stretched Laplacian: z couplings 0.01 of x's).
+    #[test]
+    fn the_filter_is_the_matrix_itself_only_when_nothing_is_weak() {
+        let a = laplacian(6);
+        let diag = a.diagonal();
+        let strong = strength(&a, &diag, Strength::Scaled(THETA));
+        let f = filter(&a, &strong);
+        assert!(matches!(f, Cow::Borrowed(_)));
+        assert_eq!(*f, lump(&a, &strong));
+        assert_eq!(*f, a);
+        let mut stretched = a.clone();
+        let n = 6;
+        for i in 0..stretched.nrows {
+            for p in stretched.row_ptr[i]..stretched.row_ptr[i + 1] {
+                let j = stretched.col_idx[p];
+                if j != i && j.abs_diff(i) == n * n {
+                    stretched.vals[p] = -0.01;
+                }
+            }
+        }
+        let diag = stretched.diagonal();
+        let strong = strength(&stretched, &diag, Strength::Scaled(THETA));
+        let f = filter(&stretched, &strong);
+        assert!(matches!(f, Cow::Owned(_)));
+        assert_eq!(*f, lump(&stretched, &strong));
+        assert!(f.nnz() < stretched.nnz());
+    }
 }

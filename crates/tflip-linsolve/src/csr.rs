@@ -18,6 +18,19 @@ const SPMV_ROWS: usize = 1024;
 /// parallel; smaller ones on the calling thread (waking the pool costs more than the work).
 const PARALLEL_NNZ: usize = 8 * crate::kernels::SERIAL_MAX;
 
+/// A raw pointer handed to parallel tasks that write disjoint positions through it.
+#[derive(Clone, Copy)]
+struct Shared<T>(*mut T);
+// SAFETY: only used for writes to disjoint positions (each user says why they are).
+unsafe impl<T> Send for Shared<T> {}
+unsafe impl<T> Sync for Shared<T> {}
+impl<T> Shared<T> {
+    /// The pointer (a method, so closures capture the `Sync` wrapper, not its field).
+    fn get(self) -> *mut T {
+        self.0
+    }
+}
+
 /// A CSR matrix stored for the product only, with `u32` column indices and row starts: 12
 /// bytes per stored entry where [`CsrMatrix`] moves 16, and the product is memory-bound. Built
 /// once per solve (or per AMG level); its product sums each row in the same order as
@@ -344,29 +357,62 @@ impl CsrMatrix {
         CsrMatrix { nrows, ncols, row_ptr, col_idx, vals }
     }
 
-    /// The transpose (a counting sort by column: each transposed row comes out sorted).
+    /// The transpose (a counting sort by column: each transposed row comes out sorted). A
+    /// large matrix is counted and scattered in parallel over fixed row ranges: range `c`'s
+    /// entries of column `j` go after those of the ranges before it, so every entry lands
+    /// where the serial sort puts it and the result is the same for any thread count (on
+    /// the rotated 64³ system the serial sort of the strength graph was a third of the
+    /// finest level's strength step).
     pub fn transpose(&self) -> CsrMatrix {
-        let mut row_ptr = vec![0usize; self.ncols + 1];
-        for &c in &self.col_idx {
-            row_ptr[c + 1] += 1;
-        }
-        for j in 0..self.ncols {
-            row_ptr[j + 1] += row_ptr[j];
-        }
-        let mut next = row_ptr.clone();
-        let (mut col_idx, mut vals) = (vec![0usize; self.nnz()], vec![0.0; self.nnz()]);
-        for i in 0..self.nrows {
-            let (c, v) = self.row(i);
-            for (j, x) in c.iter().zip(v) {
-                col_idx[next[*j]] = i;
-                vals[next[*j]] = *x;
-                next[*j] += 1;
+        let (nrows, ncols, nnz) = (self.nrows, self.ncols, self.nnz());
+        self.check("transpose");
+        let parts = if nnz > PARALLEL_NNZ { 2 * rayon::current_num_threads() } else { 1 };
+        let bounds: Vec<usize> = (0..=parts).map(|c| c * nrows / parts).collect();
+        let entries = |c: usize| self.row_ptr[bounds[c]]..self.row_ptr[bounds[c + 1]];
+        // next[c][j]: where range c's next entry of column j goes (its count first).
+        let count = |c: usize| {
+            let mut k = vec![0usize; ncols];
+            self.col_idx[entries(c)].iter().for_each(|&j| k[j] += 1);
+            k
+        };
+        let mut next: Vec<Vec<usize>> = if parts > 1 { (0..parts).into_par_iter().map(count).collect() } else { vec![count(0)] };
+        let mut row_ptr = Vec::with_capacity(ncols + 1);
+        let mut at = 0;
+        row_ptr.push(0);
+        for j in 0..ncols {
+            for k in next.iter_mut() {
+                let c = k[j];
+                k[j] = at;
+                at += c;
             }
+            row_ptr.push(at);
         }
-        CsrMatrix { nrows: self.ncols, ncols: self.nrows, row_ptr, col_idx, vals }
+        let (mut col_idx, mut vals) = (vec![0usize; nnz], vec![0.0; nnz]);
+        let (cp, vp) = (Shared(col_idx.as_mut_ptr()), Shared(vals.as_mut_ptr()));
+        let scatter = |c: usize, k: &mut Vec<usize>| {
+            for i in bounds[c]..bounds[c + 1] {
+                let (cols, v) = self.row(i);
+                for (j, x) in cols.iter().zip(v) {
+                    let q = k[*j];
+                    k[*j] += 1;
+                    // SAFETY: the positions of the ranges' entries of one column are disjoint
+                    // (range c's count of column j starts where the ranges before it end), so
+                    // no two writes share a position; each is below nnz (`at` ends at nnz).
+                    unsafe {
+                        *cp.get().add(q) = i;
+                        *vp.get().add(q) = *x;
+                    }
+                }
+            }
+        };
+        if parts > 1 {
+            next.par_iter_mut().enumerate().for_each(|(c, k)| scatter(c, k));
+        } else {
+            scatter(0, &mut next[0]);
+        }
+        CsrMatrix { nrows: ncols, ncols: nrows, row_ptr, col_idx, vals }
     }
 
-    /// `max |a_ij − a_ji| / max |a_ij|` (0 for a symmetric matrix, including the pattern).
     pub fn asymmetry(&self) -> f64 {
         let scale = self.vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if scale == 0.0 {
@@ -470,18 +516,24 @@ mod tests {
     }
 
     /// The counting-sort transpose is the matrix of the swapped triplets (built by
-    /// `from_rows`, which sorts), rectangular and with empty rows and columns.
+    /// `from_rows`, which sorts), rectangular and with empty rows and columns; over
+    /// PARALLEL_NNZ entries (counted and scattered in parallel ranges) for 1, 2 and 3 threads.
     #[test]
     fn transpose_is_the_matrix_of_the_swapped_entries() {
-        for (nrows, ncols, per_row) in [(1, 1, 1), (7, 30, 2), (300, 120, 6)] {
+        for (nrows, ncols, per_row) in [(1, 1, 1), (7, 30, 2), (300, 120, 6), (40_000, 9_000, 9)] {
             let a = random_matrix(nrows, ncols, per_row, 0x2545f4914f6cdd1d);
             let mut swapped = vec![Vec::new(); ncols];
             for i in 0..nrows {
                 let (c, v) = a.row(i);
                 c.iter().zip(v).for_each(|(j, x)| swapped[*j].push((i, *x)));
             }
-            assert_eq!(a.transpose(), CsrMatrix::from_rows(nrows, swapped), "{nrows} × {ncols}");
+            let expected = CsrMatrix::from_rows(nrows, swapped);
+            for t in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+                assert_eq!(pool.install(|| a.transpose()), expected, "{nrows} × {ncols}, {t} threads");
+            }
         }
+        assert!(random_matrix(40_000, 9_000, 9, 0x2545f4914f6cdd1d).nnz() > PARALLEL_NNZ);
     }
 
     /// A parallel build gives `from_rows`'s matrix, the same for 1 and 2 threads, with the
