@@ -210,8 +210,20 @@ fn strength(a: &CsrMatrix, diag: &[f64], criterion: Strength) -> CsrMatrix {
             }
         },
     );
-    // Symmetrize: i ~ j if either row says so (the union of two sorted lists).
+    symmetrize(one_sided)
+}
+
+/// `g + gᵀ` as a pattern: i ~ j if either row says so.
+fn symmetrize(one_sided: CsrMatrix) -> CsrMatrix {
+    let n = one_sided.nrows;
     let other = one_sided.transpose();
+    // Already symmetric (on the finest level of every exported 64³ system, where the scaled
+    // measure is symmetric and every point has a strong coupling): the union is the graph.
+    let symmetric = one_sided.row_ptr == other.row_ptr
+        && one_sided.col_idx.par_chunks(crate::kernels::CHUNK).zip(other.col_idx.par_chunks(crate::kernels::CHUNK)).all(|(p, q)| p == q);
+    if symmetric {
+        return one_sided;
+    }
     let union = |rows: std::ops::Range<usize>| {
         let len = |m: &CsrMatrix| m.row_ptr[rows.end] - m.row_ptr[rows.start];
         len(&one_sided) + len(&other)
@@ -555,6 +567,42 @@ mod tests {
             }
         }
         CsrMatrix::from_rows(n * n * n, rows)
+    }
+
+    /// `symmetrize` is the union of a graph and its transpose (as sorted, deduplicated
+    /// lists of both directions' edges), for a graph that is already symmetric (returned as it
+    /// is) and for one that is not (merged).
+    #[test]
+    fn symmetrize_is_the_union_with_the_transpose() {
+        let pattern = |g: &CsrMatrix| {
+            let mut rows = vec![Vec::new(); g.nrows];
+            for i in 0..g.nrows {
+                for &j in g.row(i).0 {
+                    rows[i].push(j);
+                    rows[j].push(i);
+                }
+            }
+            rows.iter_mut().for_each(|r| {
+                r.sort_unstable();
+                r.dedup();
+            });
+            rows
+        };
+        let rows_of = |g: &CsrMatrix| (0..g.nrows).map(|i| g.row(i).0.to_vec()).collect::<Vec<_>>();
+        let lap = laplacian(5);
+        let one_sided = |keep: &dyn Fn(usize, usize) -> bool| {
+            let rows =
+                (0..lap.nrows).map(|i| lap.row(i).0.iter().filter(|&&j| j != i && keep(i, j)).map(|&j| (j, 1.0)).collect()).collect();
+            CsrMatrix::from_rows(lap.nrows, rows)
+        };
+        let symmetric = one_sided(&|_, _| true);
+        let lopsided = one_sided(&|i, j| j > i || i % 3 == 0);
+        assert_ne!(rows_of(&lopsided), pattern(&lopsided), "the test graph must be unsymmetric");
+        for g in [symmetric, lopsided] {
+            let s = symmetrize(g.clone());
+            assert_eq!(rows_of(&s), pattern(&g));
+            assert!(s.vals.iter().all(|v| *v == 1.0));
+        }
     }
 
     /// Where every off-diagonal coupling is strong the filtered matrix is the matrix itself
