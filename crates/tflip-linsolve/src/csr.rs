@@ -413,6 +413,7 @@ impl CsrMatrix {
         CsrMatrix { nrows: ncols, ncols: nrows, row_ptr, col_idx, vals }
     }
 
+    /// `max |a_ij − a_ji| / max |a_ij|` (0 for a symmetric matrix, including the pattern).
     pub fn asymmetry(&self) -> f64 {
         let scale = self.vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if scale == 0.0 {
