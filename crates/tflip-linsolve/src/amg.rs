@@ -412,13 +412,13 @@ impl Amg {
             // The level's operator (its compact copy) is made now: the power iteration
             // multiplies by it when the filtered matrix is the level's own.
             let a_op = Operator::owned(Cow::Borrowed(&*cur));
-            let inv_diag_f = match &filtered {
-                Cow::Borrowed(_) => Cow::Borrowed(&inv_diag[..]),
-                Cow::Owned(f) => Cow::Owned(inverse_diagonal(f)?),
-            };
-            let rho = match &filtered {
-                Cow::Borrowed(_) => spectral_radius(&a_op, &inv_diag_f),
-                Cow::Owned(f) => spectral_radius(&Operator::new(f), &inv_diag_f),
+            let (inv_diag_f, rho) = match &filtered {
+                Cow::Borrowed(_) => (Cow::Borrowed(&inv_diag[..]), spectral_radius(&a_op, &inv_diag)),
+                Cow::Owned(f) => {
+                    let inv = inverse_diagonal(f)?;
+                    let rho = spectral_radius(&Operator::new(f), &inv);
+                    (Cow::Owned(inv), rho)
+                }
             };
             let omega = 4.0 / (3.0 * rho);
             let t = CsrMatrix { nrows: cur.nrows, ncols: nc, row_ptr: (0..=cur.nrows).collect(), col_idx: agg, vals: vec![1.0; cur.nrows] };
@@ -540,34 +540,7 @@ fn step(d: &mut [f64], x: &mut [f64], res: &[f64], m: &[f64], c1: f64, c2: f64, 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The 7-point Laplacian of an `n³` grid (Dirichlet outside).
-    fn laplacian(n: usize) -> CsrMatrix {
-        let id = |x: usize, y: usize, z: usize| x + n * (y + n * z);
-        let mut rows = vec![Vec::new(); n * n * n];
-        for z in 0..n {
-            for y in 0..n {
-                for x in 0..n {
-                    let row = &mut rows[id(x, y, z)];
-                    row.push((id(x, y, z), 6.0));
-                    for (d, m) in [(x, 0), (y, 1), (z, 2)] {
-                        let at = |v: usize| match m {
-                            0 => id(v, y, z),
-                            1 => id(x, v, z),
-                            _ => id(x, y, v),
-                        };
-                        if d > 0 {
-                            row.push((at(d - 1), -1.0));
-                        }
-                        if d + 1 < n {
-                            row.push((at(d + 1), -1.0));
-                        }
-                    }
-                }
-            }
-        }
-        CsrMatrix::from_rows(n * n * n, rows)
-    }
+    use crate::poisson;
 
     /// `symmetrize` is the union of a graph and its transpose (as sorted, deduplicated
     /// lists of both directions' edges), for a graph that is already symmetric (returned as it
@@ -589,7 +562,7 @@ mod tests {
             rows
         };
         let rows_of = |g: &CsrMatrix| (0..g.nrows).map(|i| g.row(i).0.to_vec()).collect::<Vec<_>>();
-        let lap = laplacian(5);
+        let lap = poisson(5);
         let one_sided = |keep: &dyn Fn(usize, usize) -> bool| {
             let rows =
                 (0..lap.nrows).map(|i| lap.row(i).0.iter().filter(|&&j| j != i && keep(i, j)).map(|&j| (j, 1.0)).collect()).collect();
@@ -610,7 +583,7 @@ mod tests {
     /// is the built one (weak couplings of a stretched Laplacian: z couplings 0.01 of x's).
     #[test]
     fn the_filter_is_the_matrix_itself_only_when_nothing_is_weak() {
-        let a = laplacian(6);
+        let a = poisson(6);
         let diag = a.diagonal();
         let strong = strength(&a, &diag, Strength::Scaled(THETA));
         let f = filter(&a, &strong);

@@ -281,28 +281,7 @@ fn diagonal_positions(a: &CsrMatrix) -> Result<Vec<usize>, SolveError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The 7-point Laplacian on an `m³` box with Dirichlet walls (an M-matrix).
-    fn poisson(m: usize) -> CsrMatrix {
-        let idx = |i: usize, j: usize, k: usize| (k * m + j) * m + i;
-        let mut rows = Vec::new();
-        for k in 0..m {
-            for j in 0..m {
-                for i in 0..m {
-                    let mut r = vec![(idx(i, j, k), 6.0)];
-                    let mut nb = |c: Option<usize>| r.extend(c.map(|c| (c, -1.0)));
-                    nb(i.checked_sub(1).map(|i| idx(i, j, k)));
-                    nb((i + 1 < m).then(|| idx(i + 1, j, k)));
-                    nb(j.checked_sub(1).map(|j| idx(i, j, k)));
-                    nb((j + 1 < m).then(|| idx(i, j + 1, k)));
-                    nb(k.checked_sub(1).map(|k| idx(i, j, k)));
-                    nb((k + 1 < m).then(|| idx(i, j, k + 1)));
-                    rows.push(r);
-                }
-            }
-        }
-        CsrMatrix::from_rows(m * m * m, rows)
-    }
+    use crate::poisson;
 
     /// `(L U) 1` from the elimination's f64 factors.
     fn lu_row_sums((lu, diag): &(CsrMatrix, Vec<usize>)) -> Vec<f64> {

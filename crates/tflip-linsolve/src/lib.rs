@@ -187,6 +187,30 @@ pub(crate) fn initial_residual(a: &CsrMatrix, b: &[f64], x: &mut [f64], warm: bo
     r
 }
 
+/// The unit tests' 7-point Laplacian on an `m³` box with Dirichlet walls (an M-matrix),
+/// `x` fastest.
+#[cfg(test)]
+pub(crate) fn poisson(m: usize) -> CsrMatrix {
+    let idx = |i: usize, j: usize, k: usize| (k * m + j) * m + i;
+    let mut rows = Vec::new();
+    for k in 0..m {
+        for j in 0..m {
+            for i in 0..m {
+                let mut r = vec![(idx(i, j, k), 6.0)];
+                let mut nb = |c: Option<usize>| r.extend(c.map(|c| (c, -1.0)));
+                nb(i.checked_sub(1).map(|i| idx(i, j, k)));
+                nb((i + 1 < m).then(|| idx(i + 1, j, k)));
+                nb(j.checked_sub(1).map(|j| idx(i, j, k)));
+                nb((j + 1 < m).then(|| idx(i, j + 1, k)));
+                nb(k.checked_sub(1).map(|k| idx(i, j, k)));
+                nb((k + 1 < m).then(|| idx(i, j, k + 1)));
+                rows.push(r);
+            }
+        }
+    }
+    CsrMatrix::from_rows(m * m * m, rows)
+}
+
 /// The unit tests' xorshift64 stream (Marsaglia 2003): each call gives the next state.
 #[cfg(test)]
 pub(crate) fn xorshift(seed: u64) -> impl FnMut() -> u64 {
