@@ -12,6 +12,10 @@
 //! | advect, advect-tensor | 48 N (read and write x) + 8 S (+ 48 C for the tensor deflection) |
 //! | projection | iterations × 2 × (12 nnz + 16 n) (matrix and vectors of the two SpMVs per BiCGSTAB iteration; a lower bound that ignores assembly and preconditioner) |
 //! | other grid stages | 16 S (read and write the velocity once) |
+//!
+//! `--scaling` instead times the same steps from the warmed-up state on one thread and on
+//! all of rayon's, in alternated rounds, and checks that every run ends in the same state
+//! ([`scaling`]).
 use clap::Args;
 use rayon::prelude::*;
 use std::path::PathBuf;
@@ -29,6 +33,14 @@ pub struct BenchStepArgs {
     /// Steps run before timing (lets the fluid meet the tensors).
     #[arg(long, default_value_t = 0)]
     warmup: usize,
+    /// Also time the same steps on one thread: from the warmed-up state, `--rounds` times in
+    /// alternation, the `--steps` steps on one thread and on all of rayon's; prints each
+    /// stage's minimum for both and the speed-up, and checks that both end in the same bits.
+    #[arg(long)]
+    scaling: bool,
+    /// Rounds of `--scaling` (each runs the steps once per thread count).
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
 }
 
 /// Copy bandwidth, bytes/s (read + write counted), best of 5 parallel copies of 256 MiB.
@@ -50,10 +62,16 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
     if a.steps == 0 {
         return Err("--steps must be at least 1".into());
     }
+    if a.scaling && a.rounds == 0 {
+        return Err("--rounds must be at least 1".into());
+    }
     let scene = tflip_scene::load(&a.scene).map_err(|e| e.to_string())?;
     let Simulation { scene, mut state, mut pipeline } = tflip_scene::build(scene);
     for _ in 0..a.warmup {
         pipeline.step(&mut state).map_err(|e| e.to_string())?;
+    }
+    if a.scaling {
+        return scaling(&a, &scene.name, state, &mut pipeline);
     }
     let before: Vec<f64> = pipeline.timings().iter().map(|t| t.seconds).collect();
     let (mut particle_steps, mut iters, mut nnz, mut unknowns) = (0.0, 0.0, 0.0, 0.0);
@@ -129,5 +147,73 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
         phases[1] / steps,
         phases[2] / steps
     );
+    Ok(())
+}
+
+/// `--scaling`: the same `steps` steps from the warmed-up state `warm`, `rounds` times on one
+/// thread and on all of rayon's in alternation (one thread first), each stage's minimum over
+/// the rounds. The pipeline is shared: its stages keep only caches between steps (the same
+/// bits either way, as checkpoints rely on), so both counts do the same work; the runs must
+/// end in the same state, bit for bit (the fingerprint of its checkpoint record), or this
+/// stops with an error.
+fn scaling(a: &BenchStepArgs, name: &str, warm: tflip_sim::SimState, pipeline: &mut tflip_sim::Pipeline) -> Result<(), String> {
+    let threads = rayon::current_num_threads();
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| format!("a one-thread pool: {e}"))?;
+    let names: Vec<&'static str> = pipeline.timings().iter().map(|t| t.name).collect();
+    // Per thread count (0: one thread, 1: all), each stage's and the wall's minimum s/step.
+    let mut best = [vec![f64::INFINITY; names.len() + 1], vec![f64::INFINITY; names.len() + 1]];
+    let mut fingerprint: Option<u64> = None;
+    let steps = a.steps as f64;
+    let out = tflip_io::checkpoint::OutputState {
+        frame: 0,
+        scene_hash: 0,
+        options: String::new(),
+        csv_bytes: 0,
+        particles: Default::default(),
+        grid: Default::default(),
+    };
+    for round in 0..a.rounds {
+        for (k, best) in best.iter_mut().enumerate() {
+            let mut state = warm.clone();
+            let before: Vec<f64> = pipeline.timings().iter().map(|t| t.seconds).collect();
+            let mut run = || -> Result<f64, String> {
+                let t0 = Instant::now();
+                for _ in 0..a.steps {
+                    pipeline.step(&mut state).map_err(|e| e.to_string())?;
+                }
+                Ok(t0.elapsed().as_secs_f64())
+            };
+            let wall = if k == 0 { one.install(run)? } else { run()? };
+            for (b, (t, b0)) in best.iter_mut().zip(pipeline.timings().iter().zip(&before)) {
+                *b = b.min((t.seconds - b0) / steps);
+            }
+            best[names.len()] = best[names.len()].min(wall / steps);
+            let f = tflip_io::checkpoint::fnv1a(&tflip_io::checkpoint::encode(&state, &out));
+            match fingerprint {
+                None => fingerprint = Some(f),
+                Some(g) if g != f => {
+                    return Err(format!(
+                        "bench-step --scaling: round {} on {} thread(s) ended in another state than the first run \
+                         (fingerprint {f:016x}, first {g:016x}): the step is not deterministic",
+                        round + 1,
+                        if k == 0 { 1 } else { threads }
+                    ))
+                }
+                Some(_) => {}
+            }
+        }
+        eprintln!("# round {}/{} done", round + 1, a.rounds);
+    }
+    println!(
+        "# tflip bench-step {name} --scaling: {} steps after {} warm-up, {} rounds (one thread, then {threads}), minimum s/step per stage",
+        a.steps, a.warmup, a.rounds
+    );
+    println!("# every run ended in the same state (fingerprint {:016x})", fingerprint.unwrap_or(0));
+    println!("| stage | 1 thread s/step | {threads} threads s/step | speed-up |");
+    println!("|---|---|---|---|");
+    for (i, n) in names.iter().copied().chain(["wall"]).enumerate() {
+        let (t1, tn) = (best[0][i], best[1][i]);
+        println!("| {n} | {t1:.4e} | {tn:.4e} | {:.3} |", t1 / tn.max(1e-12));
+    }
     Ok(())
 }

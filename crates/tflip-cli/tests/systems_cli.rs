@@ -72,3 +72,23 @@ fn bench_step_prints_every_stage_against_the_measured_bandwidth() {
         assert!(ratio.is_finite() && ratio > 0.0, "{row}");
     }
 }
+
+/// `--scaling` runs the same steps on one thread and on two, both ending in the same state.
+#[test]
+fn bench_step_scaling_times_the_same_steps_on_one_and_two_threads() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip"))
+        .args(["bench-step", SCENE, "--steps", "2", "--scaling", "--rounds", "2"])
+        .env("RAYON_NUM_THREADS", "2")
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{stderr}");
+    assert!(stdout.contains("2 rounds (one thread, then 2)") && stdout.contains("every run ended in the same state"), "{stdout}");
+    for stage in ["sort", "p2g", "projection", "g2p", "advect-tensor", "wall"] {
+        let row = stdout.lines().find(|l| l.starts_with(&format!("| {stage} |"))).unwrap_or_else(|| panic!("no {stage} row:\n{stdout}"));
+        let v: Vec<f64> = row.split('|').skip(2).take(3).map(|c| c.trim().parse().unwrap()).collect();
+        assert!(v.iter().all(|x| x.is_finite() && *x > 0.0) && (v[2] - v[0] / v[1]).abs() <= 0.01 * v[2] + 0.005, "{row}");
+    }
+    let (ok, _, err) = tflip(&["bench-step", SCENE, "--steps", "1", "--scaling", "--rounds", "0"]);
+    assert!(!ok && err.contains("--rounds must be at least 1"), "{err}");
+}

@@ -6,7 +6,9 @@ use std::time::Instant;
 use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
 use tflip_projection::ProjectionReport;
 
-/// Everything a step reads and writes.
+/// Everything a step reads and writes (a clone continues bit for bit as the original: the
+/// stages keep no physics between steps, as checkpoints rely on).
+#[derive(Clone)]
 pub struct SimState {
     /// Static solids (walls, obstacles); the rest is reclassified every step.
     pub solids: CellClasses,
