@@ -39,7 +39,7 @@ pub struct BenchStepArgs {
     #[arg(long)]
     scaling: bool,
     /// Rounds of `--scaling` (each runs the steps once per thread count).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, requires = "scaling")]
     rounds: usize,
 }
 

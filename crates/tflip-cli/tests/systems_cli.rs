@@ -91,4 +91,6 @@ fn bench_step_scaling_times_the_same_steps_on_one_and_two_threads() {
     }
     let (ok, _, err) = tflip(&["bench-step", SCENE, "--steps", "1", "--scaling", "--rounds", "0"]);
     assert!(!ok && err.contains("--rounds must be at least 1"), "{err}");
+    let (ok, _, err) = tflip(&["bench-step", SCENE, "--steps", "1", "--rounds", "2"]);
+    assert!(!ok && err.contains("--scaling"), "--rounds without --scaling: {err}");
 }
