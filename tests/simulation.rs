@@ -524,15 +524,45 @@ fn a_failed_solve_keeps_its_typed_error() {
 /// (the scalar stencil, sampler and deflection, Ralston's weights, the clamp and the solid
 /// rule), for particles of a running scene plus particles everywhere in the box, on and
 /// past its walls, far outside and not finite; with no deflection and with both readings;
-/// in the AVX2 build (where the CPU has it) and the baseline build.
+/// in the AVX2 build (where the CPU has it) and the baseline build. Twice: in the
+/// anisotropic field of the other tests, and in one of isotropic gains beside a linear box
+/// (where groups of particles whose neighbourhoods are all isotropic take the deflection's
+/// one-sum path, and groups that straddle the linear box the general one).
 #[test]
 fn lane_kernels_are_the_one_particle_rk3_and_g2p() {
+    lanes_are_one_particle(ANISO);
+    lanes_are_one_particle(ISOTROPIC_GAINS);
+}
+
+/// Isotropic gains 0.1 (below) and 6 (above, one half), and a linear box in the other half.
+const ISOTROPIC_GAINS: &str = r#"
+[[solids]]
+min = [6, 5, 1]
+max = [8, 7, 3]
+[[tensors]]
+kind = "box"
+min = [0, 0, 0]
+max = [14, 12, 7]
+tensor = { isotropic = 0.1 }
+[[tensors]]
+kind = "box"
+min = [0, 0, 7]
+max = [7, 12, 13]
+tensor = { isotropic = 6.0 }
+[[tensors]]
+kind = "box"
+min = [9, 0, 8]
+max = [14, 12, 13]
+tensor = { eigenvalues = [1.0, 0.1, 0.1], e1 = [0.0, 1.0, 0.0], e2 = [0.0, 0.0, 1.0] }
+"#;
+
+fn lanes_are_one_particle(field: &str) {
     use tflip::grid::lanes::{set_simd, Simd};
     use tflip::grid::{CellClass, PointStencil};
     use tflip::sim::advection::{advect, Deflection, Reading};
     use tflip::sim::particles::cell_of;
     use tflip::sim::transfer::{grid_to_particles, VelocitySampler};
-    let mut sim = build(&scene_text("face-edge", FULL, ANISO));
+    let mut sim = build(&scene_text("face-edge", FULL, field));
     run(&mut sim, 3);
     let s = &sim.state;
     let (d, dt) = (s.solids.dims, s.dt);

@@ -9,7 +9,11 @@
 //!
 //! The deflection is evaluated as `Σ_i w_i (T_i − I) û` (trilinear over cell centres), which
 //! equals `T̂û − û` and is exactly 0 where the 8 surrounding tensors are the identity, so
-//! the cheap path there (skip it) gives identical bits.
+//! the cheap path there (skip it) gives identical bits. Where they are all isotropic (the
+//! Table 1 "isotropic" scene everywhere) the lanes take the three equal diagonal sums and the
+//! three `+0` off-diagonal ones once each, from one stored value per cell instead of six:
+//! the same sums, so the same bits (`tests/simulation.rs::lane_kernels_are_the_one_particle_rk3_and_g2p`
+//! compares them with the general one-point code in such a field).
 //!
 //! Boundaries (docs/deviations.md S5): a step is clamped to the grid, and a particle whose
 //! new position lies in a solid cell keeps its old position.
@@ -69,6 +73,13 @@ pub struct Deflection {
     /// Cells whose 3×3×3 neighbourhood holds only identity tensors: any point in such a cell
     /// has `T̂ − I = 0` exactly (its 8 cell-centre samples lie in that neighbourhood).
     quiet: Vec<bool>,
+    /// `T − I`'s diagonal entry per cell where the tensor is isotropic (the three diagonal
+    /// entries equal and the off-diagonal ones `+0`), else NaN (never read there).
+    isotropic: Vec<f64>,
+    /// Cells whose 3×3×3 neighbourhood holds only isotropic tensors (in that sense): at a
+    /// point in such a cell the weighted sums of the three diagonal entries are one sum, of
+    /// [`Self::isotropic`], and those of the three off-diagonal ones one sum of `+0`s.
+    isotropic_near: Vec<bool>,
     /// `D = max_cells ‖T − I‖₂` (the largest |λ − 1|): `‖T̂ − I‖₂ ≤ D` at any point.
     gain_bound: f64,
 }
@@ -84,20 +95,37 @@ impl Deflection {
             })
             .collect();
         let identity: Vec<bool> = t_minus_i.iter().map(|m| m.iter().all(|v| *v == 0.0)).collect();
-        let quiet = dims
-            .cells()
-            .map(|c| {
-                let mut all = true;
-                for o in 0..27i64 {
-                    let n = [c[0] + o % 3 - 1, c[1] + (o / 3) % 3 - 1, c[2] + o / 9 - 1];
-                    if let Some(i) = dims.try_index(n) {
-                        all &= identity[i];
+        // Bitwise: the same diagonal bits, and off-diagonal entries that are `+0` (a `−0`
+        // entry could change a sum's sign of zero).
+        let is_isotropic =
+            |m: &[f64; 6]| m[1].to_bits() == m[0].to_bits() && m[2].to_bits() == m[0].to_bits() && m[3..].iter().all(|v| v.to_bits() == 0);
+        let isotropic: Vec<f64> = t_minus_i.iter().map(|m| if is_isotropic(m) { m[0] } else { f64::NAN }).collect();
+        // Whether every in-grid cell of `c`'s 3×3×3 neighbourhood has `flag`.
+        let near = |flag: &dyn Fn(usize) -> bool| -> Vec<bool> {
+            dims.cells()
+                .map(|c| {
+                    let mut all = true;
+                    for o in 0..27i64 {
+                        let n = [c[0] + o % 3 - 1, c[1] + (o / 3) % 3 - 1, c[2] + o / 9 - 1];
+                        if let Some(i) = dims.try_index(n) {
+                            all &= flag(i);
+                        }
                     }
-                }
-                all
-            })
-            .collect();
-        Deflection { reading: Reading::Path, lattice: Lattice::cells(&dims), t_minus_i, quiet, gain_bound: gain_bound(tensors, solids) }
+                    all
+                })
+                .collect()
+        };
+        let quiet = near(&|i| identity[i]);
+        let isotropic_near = near(&|i| is_isotropic(&t_minus_i[i]));
+        Deflection {
+            reading: Reading::Path,
+            lattice: Lattice::cells(&dims),
+            t_minus_i,
+            quiet,
+            isotropic,
+            isotropic_near,
+            gain_bound: gain_bound(tensors, solids),
+        }
     }
     /// `D`, the bound on `‖T̂ − I‖₂` anywhere ([`crate::cfl`]).
     pub fn gain_bound(&self) -> f64 {
@@ -131,12 +159,25 @@ impl Deflection {
         }
         let mut m = [Lanes::splat(0.0); 6];
         let (sx, sxy) = (self.lattice.shape[0], self.lattice.plane());
-        st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
-            let t = i.map(|i| &self.t_minus_i[i]);
-            for k in 0..6 {
-                m[k] = m[k] + w * Lanes::from_fn(|l| t[l][k]);
-            }
-        });
+        if !general && cells.iter().all(|&c| self.isotropic_near[c]) {
+            // Every lane's 8 samples isotropic: the three diagonal sums are the same sum (of
+            // the same values in the same order), as are the three off-diagonal ones (of
+            // `+0`s), so each is taken once, from one value per sample instead of six: the
+            // bits of the general sums below.
+            let (mut diag, mut off) = (Lanes::splat(0.0), Lanes::splat(0.0));
+            st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
+                diag = diag + w * Lanes::from_fn(|l| self.isotropic[i[l]]);
+                off = off + w * Lanes::splat(0.0);
+            });
+            m = [diag, diag, diag, off, off, off];
+        } else {
+            st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
+                let t = i.map(|i| &self.t_minus_i[i]);
+                for k in 0..6 {
+                    m[k] = m[k] + w * Lanes::from_fn(|l| t[l][k]);
+                }
+            });
+        }
         // A quiet lane gets what `apply` returns there (the general code's sums are zeros,
         // but their sign could differ).
         deflect(m, st.inv_weight_sum_cells(), u).map(|d| Lanes::from_fn(|l| if quiet[l] { 0.0 } else { d.0[l] }))
@@ -153,7 +194,7 @@ fn deflect<T: Real>(m: [T; 6], inv: Option<T>, u: [T; 3]) -> [T; 3] {
 }
 
 /// Advect all particles through `vel` for `dt`. `deflection = None` is the plain RK3.
-/// `general` forces the general deflection code everywhere (for testing the cheap path).
+/// `general` forces the general deflection code everywhere (for testing the cheap paths).
 ///
 /// The particles are advanced [`LANES`] at a time: each stage's stencils, samples and
 /// deflections are computed lane by lane with each lane doing one particle's arithmetic
