@@ -12,7 +12,7 @@ use crate::dims::{Axis, Cell, GridDims};
 use crate::layout::{staggered_cell, staggered_index, velocity_components, Lattice, Layout, Storage};
 
 /// Normal velocity at every MAC face, one array per axis.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct FaceField {
     pub dims: GridDims,
     /// `face_u[a]` holds the `a` component at faces normal to `a`.
@@ -54,7 +54,7 @@ impl FaceField {
 }
 
 /// The two in-plane velocity components at every cell edge, per edge direction.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct EdgeField {
     pub dims: GridDims,
     /// `edge_u[e][s]` holds component `e.others().s` at edges parallel to `e`.
@@ -109,13 +109,47 @@ impl EdgeField {
 /// The velocity a projection acts on: MAC faces, plus the edges for the face + edge method,
 /// plus the cell corners (all three components, `corners[a]` on the corner lattice) for the
 /// 27-point method.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct StaggeredVelocity {
     pub faces: FaceField,
     /// Present only for methods that store edge velocities (chapter 4).
     pub edges: Option<EdgeField>,
     /// Present only for the 27-point method (docs/deviations.md S19).
     pub corners: Option<[Vec<f64>; 3]>,
+}
+
+// `Clone` by hand for `clone_from`: a derived one replaces the arrays with fresh copies,
+// these copy into the existing ones (the simulator saves the grid into the same field every
+// step).
+impl Clone for FaceField {
+    fn clone(&self) -> Self {
+        FaceField { dims: self.dims, face_u: self.face_u.clone() }
+    }
+    fn clone_from(&mut self, o: &Self) {
+        self.dims = o.dims;
+        self.face_u.clone_from(&o.face_u);
+    }
+}
+
+impl Clone for EdgeField {
+    fn clone(&self) -> Self {
+        EdgeField { dims: self.dims, edge_u: self.edge_u.clone() }
+    }
+    fn clone_from(&mut self, o: &Self) {
+        self.dims = o.dims;
+        self.edge_u.clone_from(&o.edge_u);
+    }
+}
+
+impl Clone for StaggeredVelocity {
+    fn clone(&self) -> Self {
+        StaggeredVelocity { faces: self.faces.clone(), edges: self.edges.clone(), corners: self.corners.clone() }
+    }
+    fn clone_from(&mut self, o: &Self) {
+        self.faces.clone_from(&o.faces);
+        self.edges.clone_from(&o.edges);
+        self.corners.clone_from(&o.corners);
+    }
 }
 
 impl StaggeredVelocity {
@@ -191,5 +225,40 @@ impl StaggeredVelocity {
     /// Largest absolute stored value.
     pub fn max_abs(&self) -> f64 {
         self.max_abs_diff(&Self::zeros(self.faces.dims, self.layout()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `clone_from` makes a copy equal to the source, into the destination's arrays where
+    /// their layout matches (the saved grid of every step), and across layouts.
+    #[test]
+    fn clone_from_copies_into_the_existing_arrays() {
+        let dims = GridDims::new([4, 3, 5], 0.1);
+        let mut src = StaggeredVelocity::zeros(dims, Layout::FacesEdgesCorners);
+        let mut k = 0.0;
+        for c in crate::layout::velocity_components(&dims, src.layout()) {
+            src.component_mut(c.storage).iter_mut().for_each(|u| {
+                k += 1.0;
+                *u = k;
+            });
+        }
+        let mut dst = StaggeredVelocity::zeros(dims, Layout::FacesEdgesCorners);
+        let before = dst.faces.face_u[0].as_ptr();
+        let edge_before = dst.edges.as_ref().unwrap().edge_u[2][1].as_ptr();
+        dst.clone_from(&src);
+        assert_eq!(dst, src);
+        assert_eq!(dst.faces.face_u[0].as_ptr(), before);
+        assert_eq!(dst.edges.as_ref().unwrap().edge_u[2][1].as_ptr(), edge_before);
+        for layout in [Layout::Faces, Layout::FacesEdges] {
+            let mut other = StaggeredVelocity::zeros(dims, layout);
+            other.clone_from(&src);
+            assert_eq!(other, src);
+            let mut back = src.clone();
+            back.clone_from(&StaggeredVelocity::zeros(dims, layout));
+            assert_eq!(back, StaggeredVelocity::zeros(dims, layout));
+        }
     }
 }
