@@ -79,22 +79,7 @@ impl CellClasses {
     /// Per cell row (along x, rows numbered `j + ny k`): the first and one past the last `i`
     /// of the cells of `class` (an empty range for a row without any).
     pub fn row_extents(&self, class: CellClass) -> RowExtents {
-        let nx = self.dims.nx;
-        let rows = self
-            .classes
-            .chunks(nx)
-            .map(|row| {
-                // First whether the row holds the class at all, in a pass without an early
-                // exit (which the compiler vectorizes): most rows of a sparse scene hold none.
-                if !row.iter().fold(false, |any, c| any | (*c == class)) {
-                    return 0..0;
-                }
-                let first = row.iter().position(|c| *c == class).expect("the row holds the class");
-                let last = row.iter().rposition(|c| *c == class).expect("the row holds the class");
-                first..last + 1
-            })
-            .collect();
-        RowExtents { ny: self.dims.ny, nz: self.dims.nz, rows }
+        RowExtents::of(&self.dims, &self.classes, |c| *c == class)
     }
     pub fn count(&self, class: CellClass) -> usize {
         self.classes.iter().filter(|&&c| c == class).count()
@@ -106,12 +91,61 @@ impl CellClasses {
 /// ([`crate::Lattice::row_touching`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RowExtents {
+    nx: usize,
     ny: usize,
     nz: usize,
     rows: Vec<std::ops::Range<usize>>,
 }
 
 impl RowExtents {
+    /// Per cell row: the first and one past the last `i` of the cells whose value in `per_cell`
+    /// (one per cell, in cell-index order) is `wanted`.
+    pub fn of<T>(dims: &GridDims, per_cell: &[T], wanted: impl Fn(&T) -> bool) -> RowExtents {
+        let nx = dims.nx;
+        assert_eq!(per_cell.len(), dims.num_cells(), "row extents: one value per cell");
+        let rows = per_cell
+            .chunks(nx)
+            .map(|row| {
+                // First whether the row holds a wanted cell at all, in a pass without an
+                // early exit (which the compiler vectorizes): most rows of a sparse scene
+                // hold none.
+                if !row.iter().fold(false, |any, c| any | wanted(c)) {
+                    return 0..0;
+                }
+                let first = row.iter().position(&wanted).expect("the row holds a wanted cell");
+                let last = row.iter().rposition(&wanted).expect("the row holds a wanted cell");
+                first..last + 1
+            })
+            .collect();
+        RowExtents { nx, ny: dims.ny, nz: dims.nz, rows }
+    }
+    /// The extents of the cells at most one cell away, along each axis, from a cell of these
+    /// (the 3×3×3 blocks around them, inside the grid): per row, the span of the rows
+    /// `(j ± 1, k ± 1)`, one cell wider on each side.
+    pub fn dilated(&self) -> RowExtents {
+        let (ny, nz) = (self.ny as i64, self.nz as i64);
+        let rows = (0..nz)
+            .flat_map(|k| (0..ny).map(move |j| (j, k)))
+            .map(|(j, k)| {
+                let (mut lo, mut hi) = (usize::MAX, 0);
+                for kk in k - 1..=k + 1 {
+                    for jj in j - 1..=j + 1 {
+                        let r = self.row(jj, kk);
+                        if !r.is_empty() {
+                            lo = lo.min(r.start.saturating_sub(1));
+                            hi = hi.max((r.end + 1).min(self.nx));
+                        }
+                    }
+                }
+                if lo < hi {
+                    lo..hi
+                } else {
+                    0..0
+                }
+            })
+            .collect();
+        RowExtents { nx: self.nx, ny: self.ny, nz: self.nz, rows }
+    }
     /// Smallest and largest cell coordinates of the cells (inclusive), `None` if there are
     /// none.
     pub fn bounding_box(&self) -> Option<(Cell, Cell)> {
@@ -187,6 +221,29 @@ mod tests {
             }
             assert_eq!(rows.row(-1, 0), 0..0);
             assert_eq!(rows.row(0, 6), 0..0);
+        }
+    }
+
+    /// The dilated extents are the extents of the cells within one cell (3×3×3 blocks,
+    /// clipped to the grid) of the given ones, for sparse and dense patterns (and none), on a
+    /// grid one cell wide along an axis too.
+    #[test]
+    fn dilated_extents_are_the_extents_of_the_dilated_cells() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for n in [[7, 5, 6], [1, 4, 3], [6, 1, 2]] {
+            let dims = GridDims::new(n, 1.0);
+            for density in [0.0, 0.01, 0.05, 0.3, 1.0] {
+                let wanted: Vec<bool> = (0..dims.num_cells())
+                    .map(|_| {
+                        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                        ((state >> 33) as f64 / (1u64 << 31) as f64) < density
+                    })
+                    .collect();
+                let near: Vec<bool> =
+                    dims.cells().map(|c| (0..27).any(|o| dims.try_index(Offset27::new(o).cell(c)).is_some_and(|i| wanted[i]))).collect();
+                let got = RowExtents::of(&dims, &wanted, |w| *w).dilated();
+                assert_eq!(got, RowExtents::of(&dims, &near, |w| *w), "{n:?}, density {density}");
+            }
         }
     }
 }

@@ -1,13 +1,13 @@
 //! The projection backends.
 use crate::assembly::{assemble, assemble_cached, MaskCache, TPoissonSystem};
-use crate::boundary::{for_each_point, neumann_to_solid_with};
+use crate::boundary::{for_each_point_touching, neumann_to_solid_with};
 use crate::stats::{divergence_field, DivergenceStats};
 use serde::Serialize;
 use std::fmt;
 use std::sync::Arc;
 use std::sync::Mutex;
 use std::time::Instant;
-use tflip_grid::{CellClass, CellClasses, StaggeredVelocity, TensorField};
+use tflip_grid::{CellClass, CellClasses, RowExtents, StaggeredVelocity, TensorField};
 use tflip_linsolve::{LinearSolver, SolveError, SolveInfo};
 use tflip_ops::gradient::{t_gradient_values, GradientKernel, KernelTables};
 use tflip_ops::{ComponentStatus, Method, OpContext};
@@ -169,7 +169,22 @@ impl StencilProjection {
             Some(i) if ctx.classes.classes[i] == held => p_tilde[i],
             _ => 0.0,
         };
-        for_each_point(method.layout(), ctx, vel, |point, comps, u| {
+        // The points to visit. Fluid values (the projection's pressure): every point with a
+        // fluid incident cell, the only ones that can be free. Others (the boundary pressure
+        // of the top push, held in one layer of empty cells above the body): only the points
+        // whose gradient reads a value that is not +0 — a term reads an incident cell or one
+        // next to it along an axis (`raw_gradient_each`), so those points touch the 3×3×3
+        // blocks around the cells holding such a value. Anywhere else every term is `w · (+0)`
+        // (`w` finite), each sum stays the +0 it starts from, and `u − (+0)` is `u`, bit for
+        // bit (−0 included): not visiting a point leaves what the update would.
+        let rows = if held == CellClass::Fluid {
+            ctx.classes.row_extents(CellClass::Fluid)
+        } else {
+            let holds = |i: usize| ctx.classes.classes[i] == held && p_tilde[i].to_bits() != 0;
+            let cells: Vec<bool> = (0..dims.num_cells()).map(holds).collect();
+            RowExtents::of(&dims, &cells, |h| *h).dilated()
+        };
+        for_each_point_touching(method.layout(), ctx, &rows, vel, |point, comps, u| {
             let (free, g) = match kernel.values(&point, comps, held, p_tilde) {
                 Some((statuses, g)) => (statuses.map(|st| st == ComponentStatus::Free), g),
                 None => {

@@ -3,7 +3,7 @@
 //! point that can touch fluid (the update and the surface rules use it).
 use rayon::prelude::*;
 use tflip_grid::layout::{velocity_components, velocity_points, Layout, Storage};
-use tflip_grid::{Axis, CellClass, StaggeredVelocity};
+use tflip_grid::{Axis, CellClass, RowExtents, StaggeredVelocity};
 use tflip_ops::gradient::GradientKernel;
 use tflip_ops::{ComponentStatus, Method, OpContext, Point};
 
@@ -137,7 +137,19 @@ impl SolidRest {
 /// and sees only its own values, so the result does not depend on the thread count. Points
 /// not visited are `Inactive`.
 pub fn for_each_point(layout: Layout, ctx: &OpContext, vel: &mut StaggeredVelocity, f: impl Fn(Point, &[Axis], &mut [f64]) + Sync) {
-    let rows = ctx.classes.row_extents(CellClass::Fluid);
+    for_each_point_touching(layout, ctx, &ctx.classes.row_extents(CellClass::Fluid), vel, f)
+}
+
+/// [`for_each_point`] over the points that touch a cell of `rows` (per sample row, the
+/// samples spanned by the cells of `rows` in the cell rows incident to it) instead of a
+/// fluid cell.
+pub fn for_each_point_touching(
+    layout: Layout,
+    ctx: &OpContext,
+    rows: &RowExtents,
+    vel: &mut StaggeredVelocity,
+    f: impl Fn(Point, &[Axis], &mut [f64]) + Sync,
+) {
     let Some((lo, hi)) = rows.bounding_box() else { return };
     for pl in velocity_points(&ctx.dims, layout.min(vel.layout())) {
         let Some([_, by, bz]) = pl.lattice.touching(lo, hi) else { continue };
@@ -159,7 +171,7 @@ pub fn for_each_point(layout: Layout, ctx: &OpContext, vel: &mut StaggeredVeloci
             let mut u = [0.0; 3];
             let u = &mut u[..comps.len()];
             for y in by.clone() {
-                for x in pl.lattice.row_touching(&rows, y, z) {
+                for x in pl.lattice.row_touching(rows, y, z) {
                     let i = x + sx * y;
                     for (k, v) in values.iter().enumerate() {
                         u[k] = v[i];

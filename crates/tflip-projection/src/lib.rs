@@ -16,6 +16,6 @@ pub use assembly::{assemble, assemble_cached, assemble_with, AssemblyOptions, Ma
 pub use backend::{
     backend, CachedProjection, ProjectionBackend, ProjectionError, ProjectionReport, ProjectionSettings, StencilProjection, Timings,
 };
-pub use boundary::{for_each_point, neumann_to_solid, SolidRest};
+pub use boundary::{for_each_point, for_each_point_touching, neumann_to_solid, SolidRest};
 pub use stats::{divergence_field, DivergenceStats};
 pub use tflip_ops::Method;
