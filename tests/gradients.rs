@@ -285,6 +285,47 @@ fn the_gradient_kernel_is_the_general_update() {
     }
 }
 
+/// Kernels built on one set of tables over a sequence of grids (the tables keep the border
+/// codes of the last grid and solid cells) serve the points and give the values of a kernel
+/// built afresh on each: the same solids again (the kept codes), other solids on the same
+/// grid, another grid with the same cell size.
+#[test]
+fn kernels_sharing_tables_follow_the_solids_they_are_built_on() {
+    use tflip::grid::layout::velocity_points;
+    use tflip::ops::gradient::{GradientKernel, KernelTables};
+    let solid_fluid_empty = |solid: f64| move |r: f64| if r < solid { CellClass::Solid } else { fluid_solid_empty(0.6, 0.0)(r) };
+    let worlds = [
+        random_world_in([9, 8, 10], 500, solid_fluid_empty(0.02)),
+        random_world_in([9, 8, 10], 500, solid_fluid_empty(0.02)),
+        random_world_in([9, 8, 10], 501, solid_fluid_empty(0.03)),
+        random_world_in([9, 8, 10], 502, solid_fluid_empty(0.0)),
+        random_world_in([7, 9, 8], 503, solid_fluid_empty(0.02)),
+    ];
+    for method in every_method() {
+        let tables = std::sync::Arc::new(KernelTables::new(method, 0.5));
+        for (w, (classes, field)) in worlds.iter().enumerate() {
+            let dims = classes.dims;
+            let ctx = OpContext::new(classes, field);
+            let p: Vec<f64> = (0..dims.num_cells()).map(|i| (i % 17) as f64 * 0.3 - 2.0).collect();
+            let shared = GradientKernel::with_tables(method, &ctx, tables.clone());
+            let fresh = GradientKernel::new(method, &ctx);
+            let mut served = 0;
+            for pl in velocity_points(&dims, method.layout()) {
+                let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
+                for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                    let point = Point::of_sample(pl.components[0].storage, at);
+                    let bits = |v: Option<([ComponentStatus; 3], [f64; 3])>| v.map(|(s, g)| (s, g.map(f64::to_bits)));
+                    let want = bits(fresh.values(&point, &comps, CellClass::Fluid, &p));
+                    served += usize::from(want.is_some());
+                    assert_eq!(bits(shared.values(&point, &comps, CellClass::Fluid, &p)), want, "{method}, world {w}, {point:?}");
+                    assert_eq!(shared.far_from_solids(&point), fresh.far_from_solids(&point), "{method}, world {w}, {point:?}");
+                }
+            }
+            assert!(served > 0, "{method}, world {w}: no point served");
+        }
+    }
+}
+
 /// `for_each_point` visits every point with a fluid incident cell exactly once (and no point
 /// twice), in its row ranges of the fluid cells.
 #[test]
@@ -315,6 +356,94 @@ fn the_point_walk_visits_every_point_touching_fluid_once() {
                     );
                 }
             }
+        }
+    }
+}
+
+/// The boundary pressure (the top push's: values held in a few empty cells, +0 in the rest)
+/// subtracts exactly the general update at every point of the layout, bit for bit, though
+/// it visits only the points next to the cells whose value is not +0: every method, a few
+/// solid cells among fluid and empty ones, a velocity with ±0 and NaN entries (a point whose
+/// gradient is skipped must keep them as the update leaves them).
+#[test]
+fn the_boundary_pressure_is_the_general_update_at_every_point() {
+    use tflip::grid::layout::velocity_points;
+    use tflip::grid::StaggeredVelocity;
+    use tflip::ops::gradient::t_gradient_values;
+    for seed in 0..3 {
+        let (classes, field) = random_world_in([9, 8, 10], 300 + seed, |r| {
+            if r < 0.03 {
+                CellClass::Solid
+            } else if r < 0.55 {
+                CellClass::Fluid
+            } else {
+                CellClass::Empty
+            }
+        });
+        let dims = classes.dims;
+        let ctx = OpContext::new(&classes, &field);
+        let mut rng = common::Rng::new(400 + seed);
+        // A few held values (a tenth of the empty cells; one −0, which counts as held too), +0
+        // elsewhere; fluid cells' values are not read.
+        let p: Vec<f64> = (0..dims.num_cells())
+            .map(|i| match (classes.classes[i], rng.uniform()) {
+                (CellClass::Fluid, r) => r * 7.0 - 3.0,
+                (CellClass::Empty, r) if r < 0.1 => r * 40.0 - 1.0,
+                (CellClass::Empty, r) if r < 0.11 => -0.0,
+                _ => 0.0,
+            })
+            .collect();
+        let held = |c: [i64; 3]| dims.try_index(c).map_or(0.0, |i| if classes.classes[i] == CellClass::Empty { p[i] } else { 0.0 });
+        for method in every_method() {
+            let layout = method.layout();
+            let mut start = StaggeredVelocity::zeros(dims, layout);
+            for pl in velocity_points(&dims, layout) {
+                for c in &pl.components {
+                    for u in start.component_mut(c.storage).iter_mut() {
+                        let r = rng.uniform();
+                        *u = if r < 0.1 {
+                            -0.0
+                        } else if r < 0.2 {
+                            0.0
+                        } else if r < 0.21 {
+                            f64::NAN
+                        } else {
+                            r * 2.0 - 1.0
+                        };
+                    }
+                }
+            }
+            // The general update at every point of every lattice.
+            let mut want = start.clone();
+            let (mut changed, mut zeros_kept) = (0, 0);
+            for pl in velocity_points(&dims, layout) {
+                let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
+                for (idx, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                    let point = Point::of_sample(pl.components[0].storage, at);
+                    let free = point.statuses(&ctx).map(|s| s == ComponentStatus::Free);
+                    if !free.iter().any(|f| *f) {
+                        continue;
+                    }
+                    let g = t_gradient_values(method, &ctx, &point, &comps, free, held);
+                    for (k, c) in pl.components.iter().enumerate().filter(|(k, _)| free[*k]) {
+                        let u = &mut want.component_mut(c.storage)[idx];
+                        changed += usize::from(g[k] != 0.0);
+                        zeros_kept += usize::from(*u == 0.0 && g[k] == 0.0);
+                        *u -= g[k];
+                    }
+                }
+            }
+            let mut got = start.clone();
+            tflip::projection::StencilProjection { method }.apply_boundary_pressure(&ctx, &p, &mut got);
+            for pl in velocity_points(&dims, layout) {
+                for c in &pl.components {
+                    let (g, w) = (got.component(c.storage), want.component(c.storage));
+                    let first = g.iter().zip(w).position(|(g, w)| g.to_bits() != w.to_bits());
+                    assert!(first.is_none(), "{method} {:?}: sample {first:?} differs", c.storage);
+                }
+            }
+            // Both kinds of point are there: ones the push moves, and free ones it leaves.
+            assert!(changed > 20 && zeros_kept > 20, "{method}: {changed} moved, {zeros_kept} free ±0 kept");
         }
     }
 }

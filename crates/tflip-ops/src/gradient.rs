@@ -271,7 +271,7 @@ pub struct GradientKernel<'a> {
     method: Method,
     /// Per cell: its border code when no cell of its 3×3×3 neighbourhood inside the grid is
     /// solid, else [`NOT_SERVED`].
-    code: Vec<u8>,
+    code: Arc<[u8]>,
     /// The linear offset of each position in a cell's 3×3×3 block.
     block: [isize; 27],
     tables: Arc<KernelTables>,
@@ -285,6 +285,19 @@ pub struct KernelTables {
     h: f64,
     /// Per border code (`None` for codes not built), per kind of point.
     kinds: Vec<Option<[Option<TranslatedPoint>; 7]>>,
+    /// The border codes of the last grid and solid cells a kernel was built on: the codes
+    /// depend on nothing else, and the simulator's solids are static, so a kernel built on
+    /// the same solids reuses them ([`GradientKernel::with_tables`]; computing them was
+    /// about 0.4 ms a step on a 64³ grid, comparing the solids is a tenth of that).
+    codes: std::sync::Mutex<Option<BorderCodes>>,
+}
+
+/// Border codes and what they were computed from.
+struct BorderCodes {
+    n: [usize; 3],
+    /// Per cell, 1 where solid.
+    solid: Vec<u8>,
+    code: Arc<[u8]>,
 }
 
 impl KernelTables {
@@ -352,14 +365,28 @@ impl KernelTables {
                 })
             })
             .collect();
-        KernelTables { method, h, kinds }
+        KernelTables { method, h, kinds, codes: std::sync::Mutex::new(None) }
+    }
+
+    /// The border codes of `ctx` (those kept if its grid and solid cells are the ones they
+    /// were computed for; else computed and kept).
+    fn codes_for(&self, ctx: &OpContext) -> Arc<[u8]> {
+        let solid = solid_cells(ctx);
+        let n = ctx.dims.n();
+        let mut kept = self.codes.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(k) = kept.as_ref().filter(|k| k.n == n && k.solid == solid) {
+            return k.code.clone();
+        }
+        let code: Arc<[u8]> = border_codes_of(&solid, n).into();
+        *kept = Some(BorderCodes { n, solid, code: code.clone() });
+        code
     }
 }
 
 impl<'a> GradientKernel<'a> {
     /// The kernel of `ctx`, its tables built for the border codes the grid has.
     pub fn new(method: Method, ctx: &OpContext<'a>) -> Self {
-        let code = border_codes(ctx);
+        let code: Arc<[u8]> = border_codes_of(&solid_cells(ctx), ctx.dims.n()).into();
         let mut present = [false; 64];
         for &c in code.iter().filter(|c| **c != NOT_SERVED) {
             present[c as usize] = true;
@@ -378,7 +405,7 @@ impl<'a> GradientKernel<'a> {
             tables.h,
             ctx.dims.h
         );
-        GradientKernel { ctx: *ctx, method, code: border_codes(ctx), block: block_offsets(ctx), tables }
+        GradientKernel { ctx: *ctx, method, code: tables.codes_for(ctx), block: block_offsets(ctx), tables }
     }
 
     /// The context the kernel was built for (and reads).
@@ -461,13 +488,17 @@ fn block_offsets(ctx: &OpContext) -> [isize; 27] {
     })
 }
 
-/// Per cell: its [`BorderView`] code when no cell of its 3×3×3 neighbourhood inside the grid
-/// is solid (the solid cells dilated by one along each axis in turn), else [`NOT_SERVED`].
-fn border_codes(ctx: &OpContext) -> Vec<u8> {
-    let [nx, ny, nz] = ctx.dims.n();
-    let solid: Vec<u8> = ctx.classes.classes.iter().map(|c| (*c == CellClass::Solid) as u8).collect();
-    // A solid cell within ±1 along x, then y, then z: the 3×3×3 box. Each pass ORs whole
-    // rows (planes) into their neighbours, contiguous slices the compiler vectorizes.
+/// Per cell, 1 where solid.
+fn solid_cells(ctx: &OpContext) -> Vec<u8> {
+    ctx.classes.classes.iter().map(|c| (*c == CellClass::Solid) as u8).collect()
+}
+
+/// Per cell of a grid of `n` cells with the solid cells `solid`: its [`BorderView`] code when
+/// no cell of its 3×3×3 neighbourhood inside the grid is solid (the solid cells dilated by
+/// one along each axis in turn), else [`NOT_SERVED`].
+fn border_codes_of(solid: &[u8], n: [usize; 3]) -> Vec<u8> {
+    let [nx, ny, nz] = n;
+    let solid = solid.to_vec();
     let near = [(1, nx), (nx, ny), (nx * ny, nz)].into_iter().fold(solid, |src, (stride, len)| dilate(&src, stride, len));
     // Bits 2d (low border) and 2d + 1 (high border) of coordinate `v` along an axis of `n`.
     let border = |v: usize, n: usize, d: usize| (u8::from(v == 0) | (u8::from(v + 1 == n) << 1)) << (2 * d);
