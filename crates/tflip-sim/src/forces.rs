@@ -1,6 +1,6 @@
 //! External accelerations applied to the grid velocities (step 5 of §3.4 / §4.3).
 use tflip_grid::layout::{velocity_components, Storage};
-use tflip_grid::{Axis, CellClass, CellClasses, StaggeredVelocity};
+use tflip_grid::{CellClass, CellClasses, StaggeredVelocity};
 
 /// Add `dt · a(x)` to every stored component, `a` an acceleration field (m/s²).
 pub fn add_acceleration(vel: &mut StaggeredVelocity, dt: f64, a: impl Fn([f64; 3]) -> [f64; 3] + Sync) {
@@ -66,45 +66,77 @@ pub fn radial_field(centre: [f64; 3], strength: f64) -> impl Fn([f64; 3]) -> [f6
 /// are not pushed. Returns the pressure per cell (Pa; 0 elsewhere).
 pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     let dims = classes.dims;
-    let n = dims.num_cells();
-    let mut label = vec![u32::MAX; n];
-    let (mut best, mut best_size, mut next) = (u32::MAX, 0usize, 0u32);
-    let mut stack = Vec::new();
-    for start in 0..n {
-        if classes.classes[start] != CellClass::Fluid || label[start] != u32::MAX {
-            continue;
+    let (n, [nx, ny, nz]) = (dims.num_cells(), dims.n());
+    let plane = nx * ny;
+    let fluid = |i: usize| classes.classes[i] == CellClass::Fluid;
+    // The fluid cells as runs along x (in cell-index order), each row's runs listed together.
+    let extents = classes.row_extents(CellClass::Fluid);
+    let (mut runs, mut row_runs) = (Vec::<(usize, usize)>::new(), Vec::with_capacity(ny * nz));
+    for k in 0..nz {
+        for j in 0..ny {
+            let (first, base) = (runs.len(), nx * (j + ny * k));
+            let mut x = extents.row(j as i64, k as i64);
+            while let Some(a) = x.clone().find(|&i| fluid(base + i)) {
+                let b = (a..x.end).find(|&i| !fluid(base + i)).unwrap_or(x.end);
+                runs.push((base + a, b - a));
+                x = b..x.end;
+            }
+            row_runs.push(first..runs.len());
         }
-        let mut size = 0;
-        label[start] = next;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            size += 1;
-            let c = dims.cell(i);
-            for a in Axis::ALL {
-                for s in [-1, 1] {
-                    let mut d = c;
-                    d[a.index()] += s;
-                    if let Some(j) = dims.try_index(d) {
-                        if classes.classes[j] == CellClass::Fluid && label[j] == u32::MAX {
-                            label[j] = next;
-                            stack.push(j);
-                        }
+    }
+    // The 6-connected groups: runs of neighbouring rows (j − 1 and k − 1) that overlap along
+    // x touch face to face; union–find over the runs.
+    let mut parent: Vec<usize> = (0..runs.len()).collect();
+    fn root(parent: &mut [usize], mut r: usize) -> usize {
+        while parent[r] != r {
+            parent[r] = parent[parent[r]];
+            r = parent[r];
+        }
+        r
+    }
+    let x_of = |(start, len): (usize, usize)| (start % nx, start % nx + len);
+    for k in 0..nz {
+        for j in 0..ny {
+            let row = j + ny * k;
+            let earlier = [(j > 0).then(|| row - 1), (k > 0).then(|| row - ny)];
+            for other in earlier.into_iter().flatten() {
+                let (mine, theirs) = (row_runs[row].clone(), row_runs[other].clone());
+                let (mut a, mut b) = (mine.start, theirs.start);
+                while a < mine.end && b < theirs.end {
+                    let ((a0, a1), (b0, b1)) = (x_of(runs[a]), x_of(runs[b]));
+                    if a0 < b1 && b0 < a1 {
+                        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+                        parent[ra.max(rb)] = ra.min(rb);
+                    }
+                    if a1 <= b1 {
+                        a += 1;
+                    } else {
+                        b += 1;
                     }
                 }
             }
         }
-        if size > best_size {
-            (best, best_size) = (next, size);
-        }
-        next += 1;
     }
+    // The largest group, the one holding the lowest cell index on a tie: runs are in
+    // cell-index order and every root is its group's first run, so roots come up in the
+    // order of their groups' lowest cells.
+    let mut size = vec![0usize; runs.len()];
+    for r in 0..runs.len() {
+        let g = root(&mut parent, r);
+        size[g] += runs[r].1;
+    }
+    let best = (0..runs.len()).filter(|&r| parent[r] == r).fold(None, |b: Option<usize>, r| match b {
+        Some(b) if size[b] >= size[r] => Some(b),
+        _ => Some(r),
+    });
     let p = force / (dims.h * dims.h);
     let mut out = vec![0.0; n];
-    for i in (0..n).filter(|&i| label[i] == best) {
-        let c = dims.cell(i);
-        if let Some(j) = dims.try_index([c[0], c[1], c[2] + 1]) {
-            if classes.classes[j] == CellClass::Empty {
-                out[j] = p;
+    // The cell above each of the body's cells (none above the top layer).
+    for r in (0..runs.len()).filter(|&r| best.is_some() && root(&mut parent, r) == best.unwrap()) {
+        let (start, len) = runs[r];
+        for i in (start..start + len).filter(|&i| i + plane < n) {
+            if classes.classes[i + plane] == CellClass::Empty {
+                out[i + plane] = p;
             }
         }
     }
@@ -115,6 +147,69 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
 mod tests {
     use super::*;
     use tflip_grid::GridDims;
+
+    /// The push pressure of a breadth-first labelling of the 6-connected fluid groups in
+    /// cell-index order (the first group of the largest size wins): on random classes of
+    /// several densities (many equal-sized droplets at the lowest, one body at the highest)
+    /// and grid shapes, `top_pressure` puts the same pressure in the same cells.
+    #[test]
+    fn the_push_is_on_the_largest_group_of_a_plain_labelling() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for n in [[6, 5, 7], [1, 6, 5], [7, 1, 1], [9, 8, 6]] {
+            let dims = GridDims::new(n, 0.5);
+            for density in [0.05, 0.2, 0.4, 0.6, 0.9] {
+                let mut c = CellClasses::filled(dims, CellClass::Empty);
+                for v in c.classes.iter_mut() {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    let r = (state >> 33) as f64 / (1u64 << 31) as f64;
+                    *v = if r < density {
+                        CellClass::Fluid
+                    } else if r < density + 0.05 {
+                        CellClass::Solid
+                    } else {
+                        CellClass::Empty
+                    };
+                }
+                let mut label = vec![usize::MAX; dims.num_cells()];
+                let (mut best, mut best_size) = (usize::MAX, 0);
+                for s in 0..dims.num_cells() {
+                    if c.classes[s] != CellClass::Fluid || label[s] != usize::MAX {
+                        continue;
+                    }
+                    let (mut queue, mut size) = (std::collections::VecDeque::from([s]), 0);
+                    label[s] = s;
+                    while let Some(i) = queue.pop_front() {
+                        size += 1;
+                        for o in [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]] {
+                            let cell = dims.cell(i);
+                            if let Some(j) = dims.try_index([cell[0] + o[0], cell[1] + o[1], cell[2] + o[2]]) {
+                                if c.classes[j] == CellClass::Fluid && label[j] == usize::MAX {
+                                    label[j] = s;
+                                    queue.push_back(j);
+                                }
+                            }
+                        }
+                    }
+                    if size > best_size {
+                        (best, best_size) = (s, size);
+                    }
+                }
+                let want: Vec<f64> = (0..dims.num_cells())
+                    .map(|i| {
+                        let cell = dims.cell(i);
+                        let below = dims.try_index([cell[0], cell[1], cell[2] - 1]);
+                        let pushed = c.classes[i] == CellClass::Empty && below.is_some_and(|b| label[b] == best);
+                        if pushed {
+                            7.0 / 0.25
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                assert_eq!(top_pressure(&c, 7.0), want, "{n:?}, density {density}");
+            }
+        }
+    }
 
     /// The sampled field adds the same bits as evaluating the field at every step.
     #[test]
