@@ -1,5 +1,4 @@
 //! T-Poisson assembly on fluid cells (eqs. 3.11–3.12, 4.9 with 3.16–3.17, 4.10–4.11).
-use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use tflip_grid::{CellClass, Offset27};
@@ -56,20 +55,14 @@ pub fn assemble_with(method: Method, ctx: &OpContext, opts: AssemblyOptions) -> 
         cell_mask(method, &OpContext::new(&classes, &field), [1, 1, 1])
     });
     let fluid = fluid_cells(ctx);
-    let masks: Vec<[f64; 27]> = fluid
-        .cells
-        .par_iter()
-        .map(|&ci| {
-            let c = dims.cell(ci);
-            if let Some(id) = &identity_mask {
-                if identity_block(ctx, c) {
-                    return *id;
-                }
+    build(ctx, fluid, |c| {
+        if let Some(id) = &identity_mask {
+            if identity_block(ctx, c) {
+                return *id;
             }
-            fold_boundary(&cell_mask(method, ctx, c), ctx, c)
-        })
-        .collect();
-    build(ctx, fluid, &masks)
+        }
+        fold_boundary(&cell_mask(method, ctx, c), ctx, c)
+    })
 }
 
 /// An assembly's fluid cells: in increasing index order, and their bounding box.
@@ -94,8 +87,10 @@ fn fluid_cells(ctx: &OpContext) -> FluidCells {
     FluidCells { cells, bounds: rows.bounding_box() }
 }
 
-/// The CSR matrix of the fluid cells' folded masks (rows in the cells' order).
-fn build(ctx: &OpContext, fluid: FluidCells, masks: &[[f64; 27]]) -> TPoissonSystem {
+/// The CSR matrix of the fluid cells' folded masks, `row_mask(c)` the folded mask of fluid
+/// cell `c` (rows in the cells' order, built in parallel in fixed blocks of rows by
+/// [`CsrMatrix::par_build`]: the same matrix for any thread count).
+fn build(ctx: &OpContext, fluid: FluidCells, row_mask: impl Fn(tflip_grid::Cell) -> [f64; 27] + Sync) -> TPoissonSystem {
     let dims = ctx.dims;
     let unknown_cell = fluid.cells;
     let n = unknown_cell.len();
@@ -110,29 +105,29 @@ fn build(ctx: &OpContext, fluid: FluidCells, masks: &[[f64; 27]]) -> TPoissonSys
     for (u, &ci) in unknown_cell.iter().enumerate() {
         box_unknown[local(dims.cell(ci))] = u;
     }
-    let mut row_ptr = Vec::with_capacity(n + 1);
-    let mut col_idx = Vec::with_capacity(19 * n);
-    let mut vals = Vec::with_capacity(19 * n);
-    row_ptr.push(0);
-    for (&ci, m) in unknown_cell.iter().zip(masks) {
-        let c = dims.cell(ci);
-        // Visit offsets with dk slowest and di fastest: increasing cell (and unknown) index.
-        for o in Offset27::BY_CELL_INDEX {
-            let w = &m[o.index()];
-            if *w != 0.0 {
-                // Only fluid neighbours (and the centre) survive fold_boundary.
-                let nb = o.cell(c);
-                let in_box = (0..3).all(|d| (lo[d]..=hi[d]).contains(&nb[d]));
-                let u = if in_box { box_unknown[local(nb)] } else { usize::MAX };
-                assert!(u != usize::MAX, "assembly: cell {c:?} couples to a non-fluid cell {nb:?}");
-                col_idx.push(u);
-                vals.push(-w);
+    let matrix = CsrMatrix::par_build(
+        n,
+        n,
+        |rows| 27 * rows.len(),
+        || (),
+        |_, u, cols, vals| {
+            let c = dims.cell(unknown_cell[u]);
+            let m = row_mask(c);
+            // Visit offsets with dk slowest and di fastest: increasing cell (and unknown) index.
+            for o in Offset27::BY_CELL_INDEX {
+                let w = &m[o.index()];
+                if *w != 0.0 {
+                    // Only fluid neighbours (and the centre) survive fold_boundary.
+                    let nb = o.cell(c);
+                    let in_box = (0..3).all(|d| (lo[d]..=hi[d]).contains(&nb[d]));
+                    let u = if in_box { box_unknown[local(nb)] } else { usize::MAX };
+                    assert!(u != usize::MAX, "assembly: cell {c:?} couples to a non-fluid cell {nb:?}");
+                    cols.push(u);
+                    vals.push(-w);
+                }
             }
-        }
-        row_ptr.push(col_idx.len());
-    }
-    let matrix = CsrMatrix { nrows: n, ncols: n, row_ptr, col_idx, vals };
-    debug_assert!((0..n).all(|r| matrix.row(r).0.windows(2).all(|w| w[0] < w[1])));
+        },
+    );
     TPoissonSystem { matrix, unknown_cell }
 }
 
@@ -172,9 +167,6 @@ pub struct MaskCache {
 
 /// A cached mask's key: its block's tensor id and [`solid_pattern`].
 type MaskKey = (u32, u32);
-
-/// A row's folded mask, and its unfolded mask under its key if the cache lacked it.
-type FoldedRow = ([f64; 27], Option<(MaskKey, [f64; 27])>);
 
 /// Masks kept at most (about 240 bytes each); the cache starts afresh when full.
 pub const MASK_CACHE_ENTRIES: usize = 1 << 17;
@@ -301,33 +293,26 @@ pub fn assemble_cached(method: Method, ctx: &OpContext, cache: &mut MaskCache) -
         cache.masks.clear();
     }
     let dims = ctx.dims;
-    // One pass: each row's key, its unfolded mask from the cache or computed (the new ones
-    // returned for the cache), and the row's folded mask.
+    // One pass, in the matrix's row blocks: each row's key, its unfolded mask from the cache
+    // or computed (the new ones kept for the cache), and the row's folded mask. Rows of one
+    // key compute the same mask bit for bit (that is what makes it a key), so the order the
+    // new masks are kept in changes nothing.
     let stored = &cache.masks;
     let block_id = &cache.block_id;
-    let rows: Vec<FoldedRow> = fluid
-        .cells
-        .par_iter()
-        .map(|&ci| {
-            let c = dims.cell(ci);
-            // The block's classes, read once for the key and the fold.
-            let classes = ctx.classes.block(c);
-            let key = (block_id[ci], solid_pattern(&classes));
-            match stored.get(&key) {
-                Some(m) => (fold_boundary_by(m, &classes), None),
-                None => {
-                    let m = cell_mask(method, ctx, c);
-                    (fold_boundary_by(&m, &classes), Some((key, m)))
-                }
+    let new = std::sync::Mutex::new(Vec::new());
+    let system = build(ctx, fluid, |c| {
+        // The block's classes, read once for the key and the fold.
+        let classes = ctx.classes.block(c);
+        let key = (block_id[dims.index(c)], solid_pattern(&classes));
+        match stored.get(&key) {
+            Some(m) => fold_boundary_by(m, &classes),
+            None => {
+                let m = cell_mask(method, ctx, c);
+                new.lock().expect("no row panicked holding the list").push((key, m));
+                fold_boundary_by(&m, &classes)
             }
-        })
-        .collect();
-    let mut masks = Vec::with_capacity(rows.len());
-    for (folded, new) in rows {
-        if let Some((key, m)) = new {
-            cache.masks.insert(key, m);
         }
-        masks.push(folded);
-    }
-    build(ctx, fluid, &masks)
+    });
+    cache.masks.extend(new.into_inner().expect("no row panicked holding the list"));
+    system
 }
