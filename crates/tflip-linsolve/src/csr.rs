@@ -308,13 +308,27 @@ impl CsrMatrix {
         init: impl Fn() -> S + Sync + Send,
         row: impl Fn(&mut S, usize, &mut Vec<usize>, &mut Vec<f64>) + Sync,
     ) -> CsrMatrix {
-        const BLOCK: usize = 4096;
+        Self::par_build_in(4096, nrows, ncols, capacity, init, row)
+    }
+
+    /// [`Self::par_build`] in blocks of `block` rows (fewer rows per block where each row
+    /// costs much, so that a small matrix still spreads over the threads; the result is the
+    /// same for any block size).
+    pub fn par_build_in<S>(
+        block: usize,
+        nrows: usize,
+        ncols: usize,
+        capacity: impl Fn(std::ops::Range<usize>) -> usize + Sync,
+        init: impl Fn() -> S + Sync + Send,
+        row: impl Fn(&mut S, usize, &mut Vec<usize>, &mut Vec<f64>) + Sync,
+    ) -> CsrMatrix {
+        assert!(block > 0, "par_build: blocks of at least one row");
         // A block's row ends (relative to the block), columns and values.
         type Block = (Vec<usize>, Vec<usize>, Vec<f64>);
-        let blocks: Vec<Block> = (0..nrows.div_ceil(BLOCK))
+        let blocks: Vec<Block> = (0..nrows.div_ceil(block))
             .into_par_iter()
             .map_init(init, |scratch, blk| {
-                let rows = blk * BLOCK..((blk + 1) * BLOCK).min(nrows);
+                let rows = blk * block..((blk + 1) * block).min(nrows);
                 let cap = capacity(rows.clone());
                 let (mut ends, mut cols, mut vals) = (Vec::with_capacity(rows.len()), Vec::with_capacity(cap), Vec::with_capacity(cap));
                 for i in rows {
@@ -561,6 +575,22 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
             assert_eq!(pool.install(|| copy(true)), a, "{t} threads");
             assert_eq!(pool.install(|| copy(false)), a, "{t} threads, nothing reserved");
+        }
+        // Other block sizes (the assembly's small blocks; one row each; one block for all).
+        for block in [1, 7, 256, a.nrows] {
+            let c = CsrMatrix::par_build_in(
+                block,
+                a.nrows,
+                a.ncols,
+                |_| 0,
+                || (),
+                |_, i, cols, vals| {
+                    let (c, v) = a.row(i);
+                    cols.extend_from_slice(c);
+                    vals.extend_from_slice(v);
+                },
+            );
+            assert_eq!(c, a, "blocks of {block} rows");
         }
     }
 

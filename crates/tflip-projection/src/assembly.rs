@@ -89,7 +89,7 @@ fn fluid_cells(ctx: &OpContext) -> FluidCells {
 
 /// The CSR matrix of the fluid cells' folded masks, `row_mask(c)` the folded mask of fluid
 /// cell `c` (rows in the cells' order, built in parallel in fixed blocks of rows by
-/// [`CsrMatrix::par_build`]: the same matrix for any thread count).
+/// [`CsrMatrix::par_build_in`]: the same matrix for any thread count).
 fn build(ctx: &OpContext, fluid: FluidCells, row_mask: impl Fn(tflip_grid::Cell) -> [f64; 27] + Sync) -> TPoissonSystem {
     let dims = ctx.dims;
     let unknown_cell = fluid.cells;
@@ -105,7 +105,10 @@ fn build(ctx: &OpContext, fluid: FluidCells, row_mask: impl Fn(tflip_grid::Cell)
     for (u, &ci) in unknown_cell.iter().enumerate() {
         box_unknown[local(dims.cell(ci))] = u;
     }
-    let matrix = CsrMatrix::par_build(
+    // Blocks of 256 rows (a row's mask costs ~0.3 µs): a 30³ scene's few thousand rows
+    // still spread over the threads.
+    let matrix = CsrMatrix::par_build_in(
+        256,
         n,
         n,
         |rows| 27 * rows.len(),
