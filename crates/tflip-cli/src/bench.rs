@@ -30,7 +30,7 @@ pub struct BenchArgs {
     /// Largest number of unknowns given to the direct LU (its cost grows fast).
     #[arg(long, default_value_t = 40_000)]
     lu_max: usize,
-    /// Also write every system to DIR/n<N>_<field>_<method>/ (as `tflip export-system`
+    /// Also write every system to `DIR/n<N>_<field>_<method>/` (as `tflip export-system`
     /// does), e.g. for `tflip bench-system … --python` (PyAMG on the same systems).
     #[arg(long)]
     export: Option<std::path::PathBuf>,

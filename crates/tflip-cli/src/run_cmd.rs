@@ -17,7 +17,7 @@ pub struct RunArgs {
     /// Override the number of frames (with --resume: the total the run should reach).
     #[arg(long)]
     frames: Option<usize>,
-    /// Output directory (default out/<scene name>).
+    /// Output directory (default `out/<scene name>`).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
     /// Write metrics only, no VTK files.

@@ -17,7 +17,7 @@ impl Real for f64 {
     }
 }
 
-/// Points the particle kernels process together ([`LaneStencil`]): 4, an AVX2 vector of `f64`.
+/// Points the particle kernels process together ([`crate::layout::LaneStencil`]): 4, an AVX2 vector of `f64`.
 pub const LANES: usize = 4;
 
 /// One `f64` per point of a group of [`LANES`] points; every operation is lane by lane (an

@@ -887,7 +887,7 @@ impl InteriorBlock {
     }
     /// Lane `l`'s weights of the run `(ky, kz)`: the lane block's weights
     /// `kx + 2 ky + 4 kz` for `kx = 0, 1`, computed as it computes them: each is
-    /// [`Self::x_weights`]` · `[`Self::yz_weight`].
+    /// `Self::x_weights · Self::yz_weight`.
     #[inline(always)]
     pub fn run_weights(&self, l: usize, ky: usize, kz: usize) -> [f64; 2] {
         let yz = self.yz_weight(l, ky, kz);

@@ -58,7 +58,7 @@ pub struct WestinMeasures {
 impl Tensor {
     pub const IDENTITY: Tensor = Tensor(Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0));
 
-    /// Validate a full matrix: finite, symmetric to [`SYMMETRY_TOL`], positive definite.
+    /// Validate a full matrix: finite, symmetric to `SYMMETRY_TOL`, positive definite.
     /// The stored matrix is the symmetrized `(M + Mᵀ)/2`.
     pub fn from_matrix(m: Matrix3<f64>) -> Result<Tensor, TensorError> {
         if m.iter().any(|v| !v.is_finite()) {

@@ -4,7 +4,7 @@
 //! and compressed with LZMA, in f32 by default or f64 for exact output ([`Encoding`]);
 //! `--vtk-format base64` writes them inline as base64 through vtkio instead (a third larger,
 //! but the file is valid XML, for tools that parse it as such). What a file holds is built
-//! once ([`Content`]) and serialised by either writer. Every file is written atomically
+//! once (`Content`) and serialised by either writer. Every file is written atomically
 //! ([`crate::atomic`]).
 use crate::appended;
 use crate::atomic::write_atomic;

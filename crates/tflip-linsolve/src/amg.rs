@@ -463,7 +463,7 @@ impl Amg {
     }
 
     /// The product by the matrix the hierarchy was built from, through the finest level's
-    /// compact copy (the same bits as [`Operator::new`] of that matrix, without a second
+    /// compact copy (the same bits as `Operator::new` of that matrix, without a second
     /// copy); `None` when there is no such copy (a matrix solved by the dense LU alone, or
     /// one whose indices do not fit 32 bits).
     pub fn fine_operator(&self) -> Option<Operator<'static>> {

@@ -259,7 +259,7 @@ const NOT_SERVED: u8 = u8::MAX;
 /// position relative to the grid's border (inside, or on the low or high border along each
 /// axis: the cells past the border are solid, the others open) translated, so they are
 /// taken once per border position and kind of point from [`raw_gradient_each`] and
-/// [`Point::tensor_terms`] (on a [`BorderView`]) and read at each point by linear index; the
+/// [`Point::tensor_terms`] (on a `BorderView`) and read at each point by linear index; the
 /// statuses are [`Point::statuses_given`] of the incident classes read by index (solid past
 /// the border), and the sum is [`t_gradient_values`]' own. Same terms, same order, same
 /// bits. Elsewhere — near a solid cell inside the grid, or at a point whose `at` cell is

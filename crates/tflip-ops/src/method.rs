@@ -12,7 +12,7 @@ pub enum Method {
     FaceEdge,
     /// Beyond the thesis (§6's future work): chapter 4 plus the 8 cell corners, divergence
     /// weights 23/45 (faces), 14/45 (edges), 8/45 (corners) so that T = I gives the compact
-    /// 27-point Laplacian of Gupta and Kouatchou [1998], (−128, 14, 3, 1) / 30h²
+    /// 27-point Laplacian of Gupta and Kouatchou (1998), (−128, 14, 3, 1) / 30h²
     /// (docs/deviations.md S19).
     FaceEdgeCorner,
     /// Chapter-4 T-gradient on the 6 faces only (§5.2.2 variant b); 7-point for T = I.
