@@ -174,9 +174,12 @@ impl StencilProjection {
         // of the top push, held in one layer of empty cells above the body): only the points
         // whose gradient reads a value that is not +0 — a term reads an incident cell or one
         // next to it along an axis (`raw_gradient_each`), so those points touch the 3×3×3
-        // blocks around the cells holding such a value. Anywhere else every term is `w · (+0)`
-        // (`w` finite), each sum stays the +0 it starts from, and `u − (+0)` is `u`, bit for
-        // bit (−0 included): not visiting a point leaves what the update would.
+        // blocks around the cells holding such a value. Anywhere else every term is `t w · (+0)`
+        // with `t w` finite (a tensor entry times a weight ~1/h: at most ~1e18 within the
+        // scene limits, eigenvalues ≤ 1e12 and h ≥ 1e-6; a product overflowing to ∞ would
+        // make the general update's term NaN), each sum stays the +0 it starts from, and
+        // `u − (+0)` is `u`, bit for bit (−0 included): not visiting a point leaves what the
+        // update would.
         let rows = if held == CellClass::Fluid {
             ctx.classes.row_extents(CellClass::Fluid)
         } else {
