@@ -121,6 +121,11 @@ fn every_method() -> Vec<Method> {
     methods
 }
 
+/// Every sample of a lattice: its index and coordinates, in storage order.
+fn every_sample(l: &tflip::grid::layout::Lattice) -> impl Iterator<Item = (usize, [i64; 3])> + '_ {
+    l.samples_in(std::array::from_fn(|d| 0..l.shape[d]))
+}
+
 /// Random classes (fluid, empty, solid) and random SPD tensors on a small grid.
 fn random_world(seed: u64) -> (CellClasses, TensorField) {
     random_world_in([5, 4, 6], seed, fluid_solid_empty(0.5, 0.75))
@@ -168,7 +173,7 @@ fn point_gradient_values_are_the_summed_terms() {
         for method in every_method() {
             for pl in velocity_points(&classes.dims, method.layout()) {
                 let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
-                for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                for (_, at) in every_sample(&pl.lattice) {
                     let point = Point::of_sample(pl.components[0].storage, at);
                     for pattern in 1u32..1 << comps.len() {
                         let wanted = [0, 1, 2].map(|k| pattern >> k & 1 == 1);
@@ -257,7 +262,7 @@ fn the_gradient_kernel_is_the_general_update() {
                 let q = |c: [i64; 3]| dims.try_index(c).map_or(0.0, |i| if classes.classes[i] == held { p[i] } else { 0.0 });
                 for pl in velocity_points(&dims, method.layout()) {
                     let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
-                    for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                    for (_, at) in every_sample(&pl.lattice) {
                         let point = Point::of_sample(pl.components[0].storage, at);
                         let got = kernel.values(&point, &comps, held, &p);
                         let bits = |v: &Option<([ComponentStatus; 3], [f64; 3])>| v.map(|(s, g)| (s, g.map(f64::to_bits)));
@@ -312,7 +317,7 @@ fn kernels_sharing_tables_follow_the_solids_they_are_built_on() {
             let mut served = 0;
             for pl in velocity_points(&dims, method.layout()) {
                 let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
-                for (_, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                for (_, at) in every_sample(&pl.lattice) {
                     let point = Point::of_sample(pl.components[0].storage, at);
                     let bits = |v: Option<([ComponentStatus; 3], [f64; 3])>| v.map(|(s, g)| (s, g.map(f64::to_bits)));
                     let want = bits(fresh.values(&point, &comps, CellClass::Fluid, &p));
@@ -345,7 +350,7 @@ fn the_point_walk_visits_every_point_touching_fluid_once() {
             let mut vel = StaggeredVelocity::zeros(classes.dims, layout);
             tflip::projection::for_each_point(layout, &ctx, &mut vel, |_, _, u| u.iter_mut().for_each(|v| *v += 1.0));
             for c in velocity_components(&classes.dims, layout) {
-                for (i, at) in c.lattice.samples_in([0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]]) {
+                for (i, at) in every_sample(&c.lattice) {
                     let point = Point::of_sample(c.storage, at);
                     let (cells, n) = point.incident();
                     let touches = cells[..n].iter().any(|x| classes.get(*x) == CellClass::Fluid);
@@ -418,7 +423,7 @@ fn the_boundary_pressure_is_the_general_update_at_every_point() {
             let (mut changed, mut zeros_kept) = (0, 0);
             for pl in velocity_points(&dims, layout) {
                 let comps: Vec<Axis> = pl.components.iter().map(|c| c.comp).collect();
-                for (idx, at) in pl.lattice.samples_in([0..pl.lattice.shape[0], 0..pl.lattice.shape[1], 0..pl.lattice.shape[2]]) {
+                for (idx, at) in every_sample(&pl.lattice) {
                     let point = Point::of_sample(pl.components[0].storage, at);
                     let free = point.statuses(&ctx).map(|s| s == ComponentStatus::Free);
                     if !free.iter().any(|f| *f) {
@@ -459,7 +464,7 @@ fn statuses_are_each_components_status() {
         let ctx = OpContext::new(&classes, &field);
         let mut seen = [0usize; 3];
         for c in velocity_components(&classes.dims, Layout::FacesEdgesCorners) {
-            for (_, at) in c.lattice.samples_in([0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]]) {
+            for (_, at) in every_sample(&c.lattice) {
                 let point = Point::of_sample(c.storage, at);
                 let (comps, n) = point.components();
                 let got = point.statuses(&ctx);
@@ -528,8 +533,7 @@ fn solid_rest_is_the_rule_on_every_sample() {
             tflip::projection::SolidRest::new(method, &solids).apply(&ctx, &mut vel);
             let (mut rested, mut kept_by_solid) = (0, 0);
             for c in velocity_components(&classes.dims, layout) {
-                let full = [0..c.lattice.shape[0], 0..c.lattice.shape[1], 0..c.lattice.shape[2]];
-                for (idx, at) in c.lattice.samples_in(full) {
+                for (idx, at) in every_sample(&c.lattice) {
                     let p = Point::of_sample(c.storage, at);
                     let (cells, n) = p.incident();
                     let has = |k: CellClass| cells[..n].iter().any(|x| classes.get(*x) == k);

@@ -120,20 +120,19 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     // The largest group, the one holding the lowest cell index on a tie: runs are in
     // cell-index order and every root is its group's first run, so roots come up in the
     // order of their groups' lowest cells.
+    let group: Vec<usize> = (0..runs.len()).map(|r| root(&mut parent, r)).collect();
     let mut size = vec![0usize; runs.len()];
-    for r in 0..runs.len() {
-        let g = root(&mut parent, r);
-        size[g] += runs[r].1;
+    for (g, run) in group.iter().zip(&runs) {
+        size[*g] += run.1;
     }
-    let best = (0..runs.len()).filter(|&r| parent[r] == r).fold(None, |b: Option<usize>, r| match b {
+    let best = (0..runs.len()).filter(|&r| group[r] == r).fold(None, |b: Option<usize>, r| match b {
         Some(b) if size[b] >= size[r] => Some(b),
         _ => Some(r),
     });
     let p = force / (dims.h * dims.h);
     let mut out = vec![0.0; n];
     // The cell above each of the body's cells (none above the top layer).
-    for r in (0..runs.len()).filter(|&r| best.is_some() && root(&mut parent, r) == best.unwrap()) {
-        let (start, len) = runs[r];
+    for (&(start, len), _) in runs.iter().zip(&group).filter(|(_, g)| Some(**g) == best) {
         for i in (start..start + len).filter(|&i| i + plane < n) {
             if classes.classes[i + plane] == CellClass::Empty {
                 out[i + plane] = p;
