@@ -87,64 +87,105 @@ impl CellClasses {
 }
 
 /// Where the cells of one class lie in each cell row along x ([`CellClasses::row_extents`]):
-/// a finer bound than the bounding box for the walks over the samples that touch them
-/// ([`crate::Lattice::row_touching`]).
+/// per row the runs of such cells and their hull, a finer bound than the bounding box for
+/// the walks over the samples that touch them ([`crate::Lattice::runs_touching`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RowExtents {
     nx: usize,
     ny: usize,
     nz: usize,
+    /// Per row, the first and one past the last `i` of its cells (the hull of its runs).
     rows: Vec<std::ops::Range<usize>>,
+    /// Every row's runs of consecutive cells, maximal (no two touch), in increasing order;
+    /// row `r`'s are `runs[first_run[r]..first_run[r + 1]]`.
+    runs: Vec<std::ops::Range<usize>>,
+    first_run: Vec<usize>,
+}
+
+/// Sort `v` by start and join the ranges that overlap or touch: the maximal runs of their
+/// union, in increasing order.
+pub(crate) fn merge_runs(v: &mut Vec<std::ops::Range<usize>>) {
+    v.sort_unstable_by_key(|r| r.start);
+    let mut out = 0;
+    for i in 0..v.len() {
+        let r = v[i].clone();
+        if r.is_empty() {
+            continue;
+        }
+        if out > 0 && r.start <= v[out - 1].end {
+            v[out - 1].end = v[out - 1].end.max(r.end);
+        } else {
+            v[out] = r;
+            out += 1;
+        }
+    }
+    v.truncate(out);
 }
 
 impl RowExtents {
-    /// Per cell row: the first and one past the last `i` of the cells whose value in `per_cell`
-    /// (one per cell, in cell-index order) is `wanted`.
+    /// Per cell row: the runs of the cells whose value in `per_cell` (one per cell, in
+    /// cell-index order) is `wanted`, and their hull.
     pub fn of<T>(dims: &GridDims, per_cell: &[T], wanted: impl Fn(&T) -> bool) -> RowExtents {
         let nx = dims.nx;
         assert_eq!(per_cell.len(), dims.num_cells(), "row extents: one value per cell");
-        let rows = per_cell
-            .chunks(nx)
-            .map(|row| {
-                // First whether the row holds a wanted cell at all, in a pass without an
-                // early exit (which the compiler vectorizes): most rows of a sparse scene
-                // hold none.
-                if !row.iter().fold(false, |any, c| any | wanted(c)) {
-                    return 0..0;
+        let (mut runs, mut first_run) = (Vec::new(), Vec::with_capacity(dims.ny * dims.nz + 1));
+        for row in per_cell.chunks(nx) {
+            first_run.push(runs.len());
+            // First whether the row holds a wanted cell at all, in a pass without an early
+            // exit (which the compiler vectorizes): most rows of a sparse scene hold none.
+            if !row.iter().fold(false, |any, c| any | wanted(c)) {
+                continue;
+            }
+            let mut start = None;
+            for (i, c) in row.iter().enumerate() {
+                match (wanted(c), start) {
+                    (true, None) => start = Some(i),
+                    (false, Some(a)) => {
+                        runs.push(a..i);
+                        start = None;
+                    }
+                    _ => {}
                 }
-                let first = row.iter().position(&wanted).expect("the row holds a wanted cell");
-                let last = row.iter().rposition(&wanted).expect("the row holds a wanted cell");
-                first..last + 1
+            }
+            if let Some(a) = start {
+                runs.push(a..nx);
+            }
+        }
+        first_run.push(runs.len());
+        Self::from_runs(dims.nx, dims.ny, dims.nz, runs, first_run)
+    }
+    /// The extents of the runs `runs` (row `r`'s at `first_run[r]..first_run[r + 1]`).
+    fn from_runs(nx: usize, ny: usize, nz: usize, runs: Vec<std::ops::Range<usize>>, first_run: Vec<usize>) -> RowExtents {
+        let rows = first_run
+            .windows(2)
+            .map(|w| match (runs[w[0]..w[1]].first(), runs[w[0]..w[1]].last()) {
+                (Some(a), Some(b)) => a.start..b.end,
+                _ => 0..0,
             })
             .collect();
-        RowExtents { nx, ny: dims.ny, nz: dims.nz, rows }
+        RowExtents { nx, ny, nz, rows, runs, first_run }
     }
     /// The extents of the cells at most one cell away, along each axis, from a cell of these
-    /// (the 3×3×3 blocks around them, inside the grid): per row, the span of the rows
-    /// `(j ± 1, k ± 1)`, one cell wider on each side.
+    /// (the 3×3×3 blocks around them, inside the grid): per row, the union of the runs of
+    /// the rows `(j ± 1, k ± 1)`, each one cell wider on each side.
     pub fn dilated(&self) -> RowExtents {
         let (ny, nz) = (self.ny as i64, self.nz as i64);
-        let rows = (0..nz)
-            .flat_map(|k| (0..ny).map(move |j| (j, k)))
-            .map(|(j, k)| {
-                let (mut lo, mut hi) = (usize::MAX, 0);
+        let (mut runs, mut first_run, mut row) = (Vec::new(), Vec::with_capacity(self.rows.len() + 1), Vec::new());
+        for k in 0..nz {
+            for j in 0..ny {
+                first_run.push(runs.len());
+                row.clear();
                 for kk in k - 1..=k + 1 {
                     for jj in j - 1..=j + 1 {
-                        let r = self.row(jj, kk);
-                        if !r.is_empty() {
-                            lo = lo.min(r.start.saturating_sub(1));
-                            hi = hi.max((r.end + 1).min(self.nx));
-                        }
+                        row.extend(self.runs(jj, kk).iter().map(|r| r.start.saturating_sub(1)..(r.end + 1).min(self.nx)));
                     }
                 }
-                if lo < hi {
-                    lo..hi
-                } else {
-                    0..0
-                }
-            })
-            .collect();
-        RowExtents { nx: self.nx, ny: self.ny, nz: self.nz, rows }
+                merge_runs(&mut row);
+                runs.extend_from_slice(&row);
+            }
+        }
+        first_run.push(runs.len());
+        Self::from_runs(self.nx, self.ny, self.nz, runs, first_run)
     }
     /// Smallest and largest cell coordinates of the cells (inclusive), `None` if there are
     /// none.
@@ -158,13 +199,26 @@ impl RowExtents {
         }
         (lo[0] <= hi[0]).then_some((lo, hi))
     }
-    /// The cells of row `(j, k)` (an empty range outside the grid).
+    /// The hull of the cells of row `(j, k)` (an empty range outside the grid).
     #[inline]
     pub fn row(&self, j: i64, k: i64) -> std::ops::Range<usize> {
-        if j < 0 || k < 0 || j as usize >= self.ny || k as usize >= self.nz {
-            return 0..0;
+        match self.row_index(j, k) {
+            Some(r) => self.rows[r].clone(),
+            None => 0..0,
         }
-        self.rows[j as usize + self.ny * k as usize].clone()
+    }
+    /// The runs of consecutive cells of row `(j, k)`, in increasing order (none outside the
+    /// grid).
+    #[inline]
+    pub fn runs(&self, j: i64, k: i64) -> &[std::ops::Range<usize>] {
+        match self.row_index(j, k) {
+            Some(r) => &self.runs[self.first_run[r]..self.first_run[r + 1]],
+            None => &[],
+        }
+    }
+    #[inline]
+    fn row_index(&self, j: i64, k: i64) -> Option<usize> {
+        (j >= 0 && k >= 0 && (j as usize) < self.ny && (k as usize) < self.nz).then(|| j as usize + self.ny * k as usize)
     }
 }
 
@@ -189,10 +243,10 @@ mod tests {
         }
     }
 
-    /// The row extents and the bounding box derived from them are those of a walk over every
+    /// The row extents, their runs and the bounding box derived from them are those of a walk over every
     /// cell, for sparse and dense patterns (and none).
     #[test]
-    fn row_extents_and_bounding_box_match_a_walk_over_the_cells() {
+    fn row_extents_runs_and_bounding_box_match_a_walk_over_the_cells() {
         let dims = GridDims::new([7, 5, 6], 1.0);
         let mut state = 0x2545_f491_4f6c_dd1du64;
         for density in [0.0, 0.02, 0.3, 1.0] {
@@ -217,10 +271,15 @@ mod tests {
                     let fluid: Vec<usize> = (0..7).filter(|&i| c.get([i as i64, j, k]) == CellClass::Fluid).collect();
                     let want = fluid.first().map_or(0..0, |a| *a..fluid.last().unwrap() + 1);
                     assert_eq!(rows.row(j, k), want, "density {density}, row ({j}, {k})");
+                    // The runs hold exactly the fluid cells, and no two touch.
+                    let runs = rows.runs(j, k);
+                    assert_eq!(runs.iter().flat_map(|r| r.clone()).collect::<Vec<_>>(), fluid, "density {density}, row ({j}, {k})");
+                    assert!(runs.windows(2).all(|w| w[0].end < w[1].start), "density {density}, row ({j}, {k}): {runs:?}");
                 }
             }
             assert_eq!(rows.row(-1, 0), 0..0);
             assert_eq!(rows.row(0, 6), 0..0);
+            assert!(rows.runs(-1, 0).is_empty() && rows.runs(0, 6).is_empty());
         }
     }
 

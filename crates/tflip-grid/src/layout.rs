@@ -190,26 +190,19 @@ impl Lattice {
     pub fn touching(&self, lo: Cell, hi: Cell) -> Option<[std::ops::Range<usize>; 3]> {
         self.sub_box(lo, [hi[0] + 1, hi[1] + 1, hi[2] + 1])
     }
-    /// The samples of row `(y, z)` (x from the range's start to its end) that touch a cell
-    /// of `cells`: a sample is incident to the cells at its coordinates minus 0 (and, along
-    /// an offset-0 axis, 1); the range spans those of every incident cell row (empty if none).
-    pub fn row_touching(&self, cells: &crate::cells::RowExtents, y: usize, z: usize) -> std::ops::Range<usize> {
+    /// The samples of row `(y, z)` that touch a cell of `cells`, as maximal runs of x in
+    /// increasing order, written into `out` (cleared first): a sample is incident to the
+    /// cells at its coordinates minus 0 (and, along an offset-0 axis, 1), so the runs are
+    /// the union of every incident cell row's runs (one sample longer along an offset-0 x).
+    pub fn runs_touching(&self, cells: &crate::cells::RowExtents, y: usize, z: usize, out: &mut Vec<std::ops::Range<usize>>) {
         let back = |d: usize| if self.half[d] { 0 } else { 1 };
-        let (mut lo, mut hi) = (usize::MAX, 0);
+        out.clear();
         for k in z as i64 - back(2)..=z as i64 {
             for j in y as i64 - back(1)..=y as i64 {
-                let r = cells.row(j, k);
-                if !r.is_empty() {
-                    lo = lo.min(r.start);
-                    hi = hi.max(r.end + back(0) as usize);
-                }
+                out.extend(cells.runs(j, k).iter().map(|r| r.start..(r.end + back(0) as usize).min(self.shape[0])));
             }
         }
-        if lo < hi {
-            lo..hi.min(self.shape[0])
-        } else {
-            0..0
-        }
+        crate::cells::merge_runs(out);
     }
     /// Linear index and coordinates of every sample in the index ranges `r` (from
     /// [`Self::sub_box`] or [`Self::touching`]), in storage order.
@@ -1074,6 +1067,49 @@ mod tests {
                     Storage::Corner(_) => 3,
                 };
                 assert_eq!(p.components.len(), n);
+            }
+        }
+    }
+
+    /// The runs a sample row touches are exactly its samples with an incident cell in the
+    /// set (none missing: the walks would skip a point they must visit; none extra: the
+    /// walks visit only those), on every offset pattern, for sparse and dense sets of cells
+    /// and on grids one cell wide along an axis.
+    #[test]
+    fn runs_touching_are_the_samples_with_an_incident_cell_of_the_set() {
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        for n in [[7, 5, 6], [1, 4, 3], [6, 1, 2]] {
+            let dims = GridDims::new(n, 1.0);
+            for density in [0.0, 0.03, 0.2, 0.6, 1.0] {
+                let wanted: Vec<bool> = (0..dims.num_cells())
+                    .map(|_| {
+                        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                        ((state >> 33) as f64 / (1u64 << 31) as f64) < density
+                    })
+                    .collect();
+                let rows = crate::RowExtents::of(&dims, &wanted, |w| *w);
+                let mut runs = Vec::new();
+                for half in (0..8).map(|b| [b & 1 == 1, b & 2 == 2, b & 4 == 4]) {
+                    let l = Lattice::new(&dims, half);
+                    let back = half.map(|h| if h { 0 } else { 1 });
+                    for z in 0..l.shape[2] {
+                        for y in 0..l.shape[1] {
+                            l.runs_touching(&rows, y, z, &mut runs);
+                            let got: Vec<usize> = runs.iter().flat_map(|r| r.clone()).collect();
+                            let want: Vec<usize> = (0..l.shape[0])
+                                .filter(|&x| {
+                                    (0..8).any(|o: i64| {
+                                        let d = [o & 1, (o >> 1) & 1, o >> 2];
+                                        let c = [x as i64 - d[0] * back[0], y as i64 - d[1] * back[1], z as i64 - d[2] * back[2]];
+                                        dims.try_index(c).is_some_and(|i| wanted[i])
+                                    })
+                                })
+                                .collect();
+                            assert_eq!(got, want, "{n:?}, density {density}, offsets {half:?}, row ({y}, {z})");
+                            assert!(runs.windows(2).all(|w| w[0].end < w[1].start), "runs not maximal: {runs:?}");
+                        }
+                    }
+                }
             }
         }
     }

@@ -129,20 +129,23 @@ impl SolidRest {
     }
 }
 
-/// Visit every point of `layout` (faces; edges; corners) that can touch a fluid cell — per
-/// sample row, the samples spanned by the fluid of the cell rows incident to it
-/// ([`tflip_grid::Lattice::row_touching`]), which holds every point with a fluid incident
-/// cell — with its stored components (`comps`, storage order) and their values (`u`,
-/// written back after `f`), in parallel over z-planes. Each point is visited at most once
-/// and sees only its own values, so the result does not depend on the thread count. Points
-/// not visited are `Inactive`.
+/// Visit every point of `layout` (faces; edges; corners) with a fluid incident cell, and
+/// only those — per sample row, the runs of samples touching the fluid runs of the cell rows
+/// incident to it ([`tflip_grid::Lattice::runs_touching`]) — with its stored components
+/// (`comps`, storage order) and their values (`u`, written back after `f`), in parallel over
+/// z-planes. Each point is visited at most once and sees only its own values, so the result
+/// does not depend on the thread count. Points not visited are `Inactive`. (A walk over each
+/// row's span from its first to its last fluid cell visited 34 points per fluid cell on
+/// parameters_a, whose splashes leave a few fluid cells far apart in many rows; every
+/// caller's rule leaves a point without a fluid incident cell as it is, so visiting the
+/// points of fluid runs alone changes no bit.)
 pub fn for_each_point(layout: Layout, ctx: &OpContext, vel: &mut StaggeredVelocity, f: impl Fn(Point, &[Axis], &mut [f64]) + Sync) {
     for_each_point_touching(layout, ctx, &ctx.classes.row_extents(CellClass::Fluid), vel, f)
 }
 
 /// [`for_each_point`] over the points that touch a cell of `rows` (per sample row, the
-/// samples spanned by the cells of `rows` in the cell rows incident to it) instead of a
-/// fluid cell.
+/// samples touching the runs of `rows` in the cell rows incident to it) instead of a fluid
+/// cell.
 pub fn for_each_point_touching(
     layout: Layout,
     ctx: &OpContext,
@@ -170,8 +173,10 @@ pub fn for_each_point_touching(
             let z = bz.start + dz;
             let mut u = [0.0; 3];
             let u = &mut u[..comps.len()];
+            let mut runs = Vec::new();
             for y in by.clone() {
-                for x in pl.lattice.row_touching(rows, y, z) {
+                pl.lattice.runs_touching(rows, y, z, &mut runs);
+                for x in runs.iter().flat_map(|r| r.clone()) {
                     let i = x + sx * y;
                     for (k, v) in values.iter().enumerate() {
                         u[k] = v[i];

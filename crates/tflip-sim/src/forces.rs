@@ -68,19 +68,13 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     let dims = classes.dims;
     let (n, [nx, ny, nz]) = (dims.num_cells(), dims.n());
     let plane = nx * ny;
-    let fluid = |i: usize| classes.classes[i] == CellClass::Fluid;
     // The fluid cells as runs along x (in cell-index order), each row's runs listed together.
     let extents = classes.row_extents(CellClass::Fluid);
     let (mut runs, mut row_runs) = (Vec::<(usize, usize)>::new(), Vec::with_capacity(ny * nz));
     for k in 0..nz {
         for j in 0..ny {
             let (first, base) = (runs.len(), nx * (j + ny * k));
-            let mut x = extents.row(j as i64, k as i64);
-            while let Some(a) = x.clone().find(|&i| fluid(base + i)) {
-                let b = (a..x.end).find(|&i| !fluid(base + i)).unwrap_or(x.end);
-                runs.push((base + a, b - a));
-                x = b..x.end;
-            }
+            runs.extend(extents.runs(j as i64, k as i64).iter().map(|r| (base + r.start, r.len())));
             row_runs.push(first..runs.len());
         }
     }
