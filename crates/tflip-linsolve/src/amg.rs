@@ -216,14 +216,16 @@ fn strength(a: &CsrMatrix, diag: &[f64], criterion: Strength) -> CsrMatrix {
 /// `g + gᵀ` as a pattern: i ~ j if either row says so.
 fn symmetrize(one_sided: CsrMatrix) -> CsrMatrix {
     let n = one_sided.nrows;
-    let other = one_sided.transpose();
     // Already symmetric (on the finest level of every exported 64³ system, where the scaled
     // measure is symmetric and every point has a strong coupling): the union is the graph.
-    let symmetric = one_sided.row_ptr == other.row_ptr
-        && one_sided.col_idx.par_chunks(crate::kernels::CHUNK).zip(other.col_idx.par_chunks(crate::kernels::CHUNK)).all(|(p, q)| p == q);
-    if symmetric {
+    // A pattern is symmetric when each of its entries (i, j) has its mirror (j, i), found
+    // by a binary search in row j's sorted columns: no transpose to build and compare (which
+    // was half of the finest level's strength step on the isotropic 64³ system).
+    let mirrored = |i: usize| one_sided.row(i).0.iter().all(|&j| one_sided.row(j).0.binary_search(&i).is_ok());
+    if (0..n).into_par_iter().with_min_len(1024).all(mirrored) {
         return one_sided;
     }
+    let other = one_sided.transpose();
     let union = |rows: std::ops::Range<usize>| {
         let len = |m: &CsrMatrix| m.row_ptr[rows.end] - m.row_ptr[rows.start];
         len(&one_sided) + len(&other)
@@ -571,7 +573,10 @@ mod tests {
         let symmetric = one_sided(&|_, _| true);
         let lopsided = one_sided(&|i, j| j > i || i % 3 == 0);
         assert_ne!(rows_of(&lopsided), pattern(&lopsided), "the test graph must be unsymmetric");
-        for g in [symmetric, lopsided] {
+        // Symmetric but for one edge's mirror (7 and 8 are x-neighbours).
+        let almost = one_sided(&|i, j| !(i == 8 && j == 7));
+        assert_ne!(rows_of(&almost), pattern(&almost), "the test graph must be unsymmetric");
+        for g in [symmetric, lopsided, almost] {
             let s = symmetrize(g.clone());
             assert_eq!(rows_of(&s), pattern(&g));
             assert!(s.vals.iter().all(|v| *v == 1.0));
