@@ -223,8 +223,19 @@ impl RowExtents {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// Each cell of `dims` drawn with probability `density` (a linear congruential stream
+    /// from `state`): the sets the run tests walk.
+    pub(crate) fn random_cells(dims: &GridDims, density: f64, state: &mut u64) -> Vec<bool> {
+        (0..dims.num_cells())
+            .map(|_| {
+                *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((*state >> 33) as f64 / (1u64 << 31) as f64) < density
+            })
+            .collect()
+    }
 
     /// `block` is `get` at each of the 27 offsets, for every cell of grids with 1, 2, 3 and
     /// more cells per axis (blocks inside, on the border and straddling it).
@@ -292,12 +303,7 @@ mod tests {
         for n in [[7, 5, 6], [1, 4, 3], [6, 1, 2]] {
             let dims = GridDims::new(n, 1.0);
             for density in [0.0, 0.01, 0.05, 0.3, 1.0] {
-                let wanted: Vec<bool> = (0..dims.num_cells())
-                    .map(|_| {
-                        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                        ((state >> 33) as f64 / (1u64 << 31) as f64) < density
-                    })
-                    .collect();
+                let wanted = random_cells(&dims, density, &mut state);
                 let near: Vec<bool> =
                     dims.cells().map(|c| (0..27).any(|o| dims.try_index(Offset27::new(o).cell(c)).is_some_and(|i| wanted[i]))).collect();
                 let got = RowExtents::of(&dims, &wanted, |w| *w).dilated();

@@ -1081,12 +1081,7 @@ mod tests {
         for n in [[7, 5, 6], [1, 4, 3], [6, 1, 2]] {
             let dims = GridDims::new(n, 1.0);
             for density in [0.0, 0.03, 0.2, 0.6, 1.0] {
-                let wanted: Vec<bool> = (0..dims.num_cells())
-                    .map(|_| {
-                        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                        ((state >> 33) as f64 / (1u64 << 31) as f64) < density
-                    })
-                    .collect();
+                let wanted = crate::cells::tests::random_cells(&dims, density, &mut state);
                 let rows = crate::RowExtents::of(&dims, &wanted, |w| *w);
                 let mut runs = Vec::new();
                 for half in (0..8).map(|b| [b & 1 == 1, b & 2 == 2, b & 4 == 4]) {
