@@ -254,8 +254,8 @@ pub(crate) mod tests {
         }
     }
 
-    /// The row extents, their runs and the bounding box derived from them are those of a walk over every
-    /// cell, for sparse and dense patterns (and none).
+    /// The row extents, their runs and the bounding box derived from them are those of a
+    /// walk over every cell, for sparse and dense patterns (and none).
     #[test]
     fn row_extents_runs_and_bounding_box_match_a_walk_over_the_cells() {
         let dims = GridDims::new([7, 5, 6], 1.0);

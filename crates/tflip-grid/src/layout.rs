@@ -886,6 +886,13 @@ impl InteriorBlock {
         let yz = self.yz_weight(l, ky, kz);
         self.x_weights(l).map(|wx| wx * yz)
     }
+    /// [`Self::run_weights`] of every lane at once (each lane's with the same two
+    /// multiplies): the lane block's weights `kx + 2 ky + 4 kz` for `kx = 0, 1`.
+    #[inline(always)]
+    pub fn run_weights_lanes(&self, ky: usize, kz: usize) -> [Lanes; 2] {
+        let yz = self.w[1][ky] * self.w[2][kz];
+        self.w[0].map(|wx| wx * yz)
+    }
     /// Lane `l`'s two weights along x.
     #[inline(always)]
     fn x_weights(&self, l: usize) -> [f64; 2] {

@@ -11,9 +11,12 @@
 //! equals `T̂û − û` and is exactly 0 where the 8 surrounding tensors are the identity, so
 //! the cheap path there (skip it) gives identical bits. Where they are all isotropic (the
 //! Table 1 "isotropic" scene everywhere) the lanes take the three equal diagonal sums and the
-//! three `+0` off-diagonal ones once each, from one stored value per cell instead of six:
-//! the same sums, so the same bits (`tests/simulation.rs::lane_kernels_are_the_one_particle_rk3_and_g2p`
-//! compares them with the general one-point code in such a field).
+//! three `+0` off-diagonal ones once each, from one stored value per cell instead of six —
+//! and in a group away from the walls the diagonal sum reads each pair of x-adjacent cells
+//! with one load, while the off-diagonal sums, of `w · (+0)` with finite weights, are +0
+//! without being taken: the same sums, so the same bits
+//! (`tests/simulation.rs::lane_kernels_are_the_one_particle_rk3_and_g2p` compares them with
+//! the general one-point code in such a field).
 //!
 //! Boundaries (docs/deviations.md S5): a step is clamped to the grid, and a particle whose
 //! new position lies in a solid cell keeps its old position.
@@ -165,10 +168,27 @@ impl Deflection {
             // `+0`s), so each is taken once, from one value per sample instead of six: the
             // bits of the general sums below.
             let (mut diag, mut off) = (Lanes::splat(0.0), Lanes::splat(0.0));
-            st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
-                diag = diag + w * Lanes::from_fn(|l| self.isotropic[i[l]]);
-                off = off + w * Lanes::splat(0.0);
-            });
+            if let Some(b) = st.interior_block(&self.lattice) {
+                // An interior group: each run's two x-adjacent samples read with one 16-byte
+                // load per lane, the weights those of the lane block (the same samples and
+                // products in the same order, so the same bits). Its weights are finite (every
+                // coordinate is, below 2^30 cells), so each `w · (+0)` is ±0 and a sum of
+                // them from +0 stays +0: the off-diagonal sums are +0 without being taken.
+                for kz in 0..2 {
+                    for ky in 0..2 {
+                        let w = b.run_weights_lanes(ky, kz);
+                        let pair: [&[f64]; LANES] = std::array::from_fn(|l| &self.isotropic[b.run(l, ky, kz)..][..2]);
+                        for (kx, w) in w.into_iter().enumerate() {
+                            diag = diag + w * Lanes::from_fn(|l| pair[l][kx]);
+                        }
+                    }
+                }
+            } else {
+                st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
+                    diag = diag + w * Lanes::from_fn(|l| self.isotropic[i[l]]);
+                    off = off + w * Lanes::splat(0.0);
+                });
+            }
             m = [diag, diag, diag, off, off, off];
         } else {
             st.for_each_on::<1, 1, 1>(sx, sxy, |i, w| {
