@@ -13,7 +13,7 @@
 //! Table 1 "isotropic" scene everywhere) the lanes take the three equal diagonal sums and the
 //! three `+0` off-diagonal ones once each, from one stored value per cell instead of six —
 //! and in a group away from the walls the diagonal sum reads each pair of x-adjacent cells
-//! with one load, while the off-diagonal sums, of `w · (+0)` with finite weights, are +0
+//! as one slice, while the off-diagonal sums, of `w · (+0)` with finite weights, are +0
 //! without being taken: the same sums, so the same bits
 //! (`tests/simulation.rs::lane_kernels_are_the_one_particle_rk3_and_g2p` compares them with
 //! the general one-point code in such a field).
@@ -169,9 +169,9 @@ impl Deflection {
             // bits of the general sums below.
             let (mut diag, mut off) = (Lanes::splat(0.0), Lanes::splat(0.0));
             if let Some(b) = st.interior_block(&self.lattice) {
-                // An interior group: each run's two x-adjacent samples read with one 16-byte
-                // load per lane, the weights those of the lane block (the same samples and
-                // products in the same order, so the same bits). Its weights are finite (every
+                // An interior group: each run's two x-adjacent samples read as one slice per
+                // lane (one bounds check for the pair), the weights those of the lane block
+                // (the same samples and products in the same order, so the same bits). Its weights are finite (every
                 // coordinate is, below 2^30 cells), so each `w · (+0)` is ±0 and a sum of
                 // them from +0 stays +0: the off-diagonal sums are +0 without being taken.
                 for kz in 0..2 {
