@@ -144,6 +144,20 @@ fn fluid_solid_empty(fluid: f64, solid: f64) -> impl Fn(f64) -> CellClass {
     }
 }
 
+/// The class of a uniform draw `r`: solid below `solid`, fluid below `fluid` (cumulative,
+/// `solid ≤ fluid`), empty above.
+fn solid_fluid_empty(solid: f64, fluid: f64) -> impl Fn(f64) -> CellClass {
+    move |r| {
+        if r < solid {
+            CellClass::Solid
+        } else if r < fluid {
+            CellClass::Fluid
+        } else {
+            CellClass::Empty
+        }
+    }
+}
+
 /// Random SPD tensors on a grid of `n` cells (h = 0.5), each cell's class `class(r)` of a
 /// uniform draw `r`.
 fn random_world_in(n: [usize; 3], seed: u64, class: impl Fn(f64) -> CellClass) -> (CellClasses, TensorField) {
@@ -232,15 +246,7 @@ fn the_gradient_kernel_is_the_general_update() {
     use tflip::ops::gradient::{t_gradient_values, GradientKernel, KernelTables};
     for seed in 0..3 {
         // A few solid cells scattered through fluid and empty ones.
-        let (classes, field) = random_world_in([9, 8, 10], 100 + seed, |r| {
-            if r < 0.015 {
-                CellClass::Solid
-            } else if r < 0.6 {
-                CellClass::Fluid
-            } else {
-                CellClass::Empty
-            }
-        });
+        let (classes, field) = random_world_in([9, 8, 10], 100 + seed, solid_fluid_empty(0.015, 0.6));
         let dims = classes.dims;
         let mut rng = common::Rng::new(200 + seed);
         let ctx = OpContext::new(&classes, &field);
@@ -298,13 +304,12 @@ fn the_gradient_kernel_is_the_general_update() {
 fn kernels_sharing_tables_follow_the_solids_they_are_built_on() {
     use tflip::grid::layout::velocity_points;
     use tflip::ops::gradient::{GradientKernel, KernelTables};
-    let solid_fluid_empty = |solid: f64| move |r: f64| if r < solid { CellClass::Solid } else { fluid_solid_empty(0.6, 0.0)(r) };
     let worlds = [
-        random_world_in([9, 8, 10], 500, solid_fluid_empty(0.02)),
-        random_world_in([9, 8, 10], 500, solid_fluid_empty(0.02)),
-        random_world_in([9, 8, 10], 501, solid_fluid_empty(0.03)),
-        random_world_in([9, 8, 10], 502, solid_fluid_empty(0.0)),
-        random_world_in([7, 9, 8], 503, solid_fluid_empty(0.02)),
+        random_world_in([9, 8, 10], 500, solid_fluid_empty(0.02, 0.6)),
+        random_world_in([9, 8, 10], 500, solid_fluid_empty(0.02, 0.6)),
+        random_world_in([9, 8, 10], 501, solid_fluid_empty(0.03, 0.6)),
+        random_world_in([9, 8, 10], 502, solid_fluid_empty(0.0, 0.6)),
+        random_world_in([7, 9, 8], 503, solid_fluid_empty(0.02, 0.6)),
     ];
     for method in every_method() {
         let tables = std::sync::Arc::new(KernelTables::new(method, 0.5));
@@ -376,15 +381,7 @@ fn the_boundary_pressure_is_the_general_update_at_every_point() {
     use tflip::grid::StaggeredVelocity;
     use tflip::ops::gradient::t_gradient_values;
     for seed in 0..3 {
-        let (classes, field) = random_world_in([9, 8, 10], 300 + seed, |r| {
-            if r < 0.03 {
-                CellClass::Solid
-            } else if r < 0.55 {
-                CellClass::Fluid
-            } else {
-                CellClass::Empty
-            }
-        });
+        let (classes, field) = random_world_in([9, 8, 10], 300 + seed, solid_fluid_empty(0.03, 0.55));
         let dims = classes.dims;
         let ctx = OpContext::new(&classes, &field);
         let mut rng = common::Rng::new(400 + seed);
