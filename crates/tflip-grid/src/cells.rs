@@ -212,9 +212,19 @@ impl RowExtents {
     #[inline]
     pub fn runs(&self, j: i64, k: i64) -> &[std::ops::Range<usize>] {
         match self.row_index(j, k) {
-            Some(r) => &self.runs[self.first_run[r]..self.first_run[r + 1]],
+            Some(r) => &self.runs[self.run_positions(r)],
             None => &[],
         }
+    }
+    /// Every row's runs, row after row (rows numbered `j + ny k`), each row's in increasing
+    /// order: for walks that number the runs (row `r`'s are at [`Self::run_positions`]).
+    pub fn all_runs(&self) -> &[std::ops::Range<usize>] {
+        &self.runs
+    }
+    /// Where row `r` (`j + ny k`)'s runs lie in [`Self::all_runs`].
+    #[inline]
+    pub fn run_positions(&self, r: usize) -> std::ops::Range<usize> {
+        self.first_run[r]..self.first_run[r + 1]
     }
     #[inline]
     fn row_index(&self, j: i64, k: i64) -> Option<usize> {

@@ -68,16 +68,9 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     let dims = classes.dims;
     let (n, [nx, ny, nz]) = (dims.num_cells(), dims.n());
     let plane = nx * ny;
-    // The fluid cells as runs along x (in cell-index order), each row's runs listed together.
+    // The fluid cells as runs along x, numbered in cell-index order (row after row).
     let extents = classes.row_extents(CellClass::Fluid);
-    let (mut runs, mut row_runs) = (Vec::<(usize, usize)>::new(), Vec::with_capacity(ny * nz));
-    for k in 0..nz {
-        for j in 0..ny {
-            let (first, base) = (runs.len(), nx * (j + ny * k));
-            runs.extend(extents.runs(j as i64, k as i64).iter().map(|r| (base + r.start, r.len())));
-            row_runs.push(first..runs.len());
-        }
-    }
+    let runs = extents.all_runs();
     // The 6-connected groups: runs of neighbouring rows (j − 1 and k − 1) that overlap along
     // x touch face to face; union–find over the runs.
     let mut parent: Vec<usize> = (0..runs.len()).collect();
@@ -88,21 +81,19 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
         }
         r
     }
-    let x_of = |(start, len): (usize, usize)| (start % nx, start % nx + len);
     for k in 0..nz {
         for j in 0..ny {
             let row = j + ny * k;
             let earlier = [(j > 0).then(|| row - 1), (k > 0).then(|| row - ny)];
             for other in earlier.into_iter().flatten() {
-                let (mine, theirs) = (row_runs[row].clone(), row_runs[other].clone());
+                let (mine, theirs) = (extents.run_positions(row), extents.run_positions(other));
                 let (mut a, mut b) = (mine.start, theirs.start);
                 while a < mine.end && b < theirs.end {
-                    let ((a0, a1), (b0, b1)) = (x_of(runs[a]), x_of(runs[b]));
-                    if a0 < b1 && b0 < a1 {
+                    if runs[a].start < runs[b].end && runs[b].start < runs[a].end {
                         let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
                         parent[ra.max(rb)] = ra.min(rb);
                     }
-                    if a1 <= b1 {
+                    if runs[a].end <= runs[b].end {
                         a += 1;
                     } else {
                         b += 1;
@@ -116,8 +107,8 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     // order of their groups' lowest cells.
     let group: Vec<usize> = (0..runs.len()).map(|r| root(&mut parent, r)).collect();
     let mut size = vec![0usize; runs.len()];
-    for (g, run) in group.iter().zip(&runs) {
-        size[*g] += run.1;
+    for (g, run) in group.iter().zip(runs) {
+        size[*g] += run.len();
     }
     let best = (0..runs.len()).filter(|&r| group[r] == r).fold(None, |b: Option<usize>, r| match b {
         Some(b) if size[b] >= size[r] => Some(b),
@@ -126,10 +117,12 @@ pub fn top_pressure(classes: &CellClasses, force: f64) -> Vec<f64> {
     let p = force / (dims.h * dims.h);
     let mut out = vec![0.0; n];
     // The cell above each of the body's cells (none above the top layer).
-    for (&(start, len), _) in runs.iter().zip(&group).filter(|(_, g)| Some(**g) == best) {
-        for i in (start..start + len).filter(|&i| i + plane < n) {
-            if classes.classes[i + plane] == CellClass::Empty {
-                out[i + plane] = p;
+    for row in 0..ny * nz {
+        for r in extents.run_positions(row).filter(|&r| Some(group[r]) == best) {
+            for i in runs[r].clone().map(|x| nx * row + x).filter(|&i| i + plane < n) {
+                if classes.classes[i + plane] == CellClass::Empty {
+                    out[i + plane] = p;
+                }
             }
         }
     }
