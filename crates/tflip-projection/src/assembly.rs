@@ -72,16 +72,16 @@ struct FluidCells {
     bounds: Option<(tflip_grid::Cell, tflip_grid::Cell)>,
 }
 
-/// The fluid cells (found within each cell row's fluid extent) and their bounding box, from
-/// one pass over the classes.
+/// The fluid cells (each cell row's fluid runs) and their bounding box, from one pass over
+/// the classes.
 fn fluid_cells(ctx: &OpContext) -> FluidCells {
-    let (dims, classes) = (ctx.dims, &ctx.classes.classes);
+    let dims = ctx.dims;
     let rows = ctx.classes.row_extents(CellClass::Fluid);
     let mut cells = Vec::new();
     for k in 0..dims.nz as i64 {
         for j in 0..dims.ny as i64 {
             let row = dims.index([0, j, k]);
-            cells.extend(rows.row(j, k).map(|i| row + i).filter(|&c| classes[c] == CellClass::Fluid));
+            cells.extend(rows.runs(j, k).iter().flat_map(|r| r.clone()).map(|i| row + i));
         }
     }
     FluidCells { cells, bounds: rows.bounding_box() }
