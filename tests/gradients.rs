@@ -131,31 +131,28 @@ fn random_world(seed: u64) -> (CellClasses, TensorField) {
     random_world_in([5, 4, 6], seed, fluid_solid_empty(0.5, 0.75))
 }
 
-/// The class of a uniform draw `r`: fluid below `fluid`, solid below `solid`, else empty.
-fn fluid_solid_empty(fluid: f64, solid: f64) -> impl Fn(f64) -> CellClass {
+/// The class of a uniform draw `r`: `first.0` below `first.1`, `second.0` below `second.1`
+/// (cumulative), empty above.
+fn class_of_draw(first: (CellClass, f64), second: (CellClass, f64)) -> impl Fn(f64) -> CellClass {
     move |r| {
-        if r < fluid {
-            CellClass::Fluid
-        } else if r < solid {
-            CellClass::Solid
+        if r < first.1 {
+            first.0
+        } else if r < second.1 {
+            second.0
         } else {
             CellClass::Empty
         }
     }
 }
 
-/// The class of a uniform draw `r`: solid below `solid`, fluid below `fluid` (cumulative,
-/// `solid ≤ fluid`), empty above.
+/// Fluid below `fluid`, solid below `solid`, else empty.
+fn fluid_solid_empty(fluid: f64, solid: f64) -> impl Fn(f64) -> CellClass {
+    class_of_draw((CellClass::Fluid, fluid), (CellClass::Solid, solid))
+}
+
+/// Solid below `solid`, fluid below `fluid`, else empty.
 fn solid_fluid_empty(solid: f64, fluid: f64) -> impl Fn(f64) -> CellClass {
-    move |r| {
-        if r < solid {
-            CellClass::Solid
-        } else if r < fluid {
-            CellClass::Fluid
-        } else {
-            CellClass::Empty
-        }
-    }
+    class_of_draw((CellClass::Solid, solid), (CellClass::Fluid, fluid))
 }
 
 /// Random SPD tensors on a grid of `n` cells (h = 0.5), each cell's class `class(r)` of a
