@@ -227,35 +227,47 @@ impl CsrMatrix {
         // usize marker; `u32::MAX` is no row).
         assert!(a.nrows < u32::MAX as usize, "product: {} rows do not fit the 32-bit marker", a.nrows);
         // Scratch per rayon job; a row marks the columns it touches with its own index, so
-        // nothing an earlier row left behind is read.
-        let init = || (vec![u32::MAX; b.ncols], vec![0.0; b.ncols], Vec::<usize>::new());
+        // nothing an earlier row left behind is read. `touched` lists the row's columns in
+        // the order first touched (at most `b.ncols` of them).
+        let init = || (vec![u32::MAX; b.ncols], vec![0.0; b.ncols], vec![0usize; b.ncols]);
         // Row i of A B has at most Σ_k |row k of B| entries over the k of row i of A.
         let bound = |rows: std::ops::Range<usize>| {
             a.col_idx[a.row_ptr[rows.start]..a.row_ptr[rows.end]].iter().map(|&k| b.row_ptr[k + 1] - b.row_ptr[k]).sum()
         };
         CsrMatrix::par_build(a.nrows, b.ncols, bound, init, |(marker, acc, touched), i, cols, vals| {
-            touched.clear();
             let mark = i as u32;
+            // The loop reads and writes through raw pointers taken once per row: with slice
+            // accesses (unchecked) and `touched.push`, LLVM reloaded the slices' pointers for
+            // every product, and the finest level's `A P` and `Pᵀ(AP)` took ~15 % longer
+            // (rotated 64³ system: 110–128 → 95–112 ms and 45–62 → 32–47 ms).
+            let (a_col, a_val, b_ptr, b_col, b_val) =
+                (a.col_idx.as_ptr(), a.vals.as_ptr(), b.row_ptr.as_ptr(), b.col_idx.as_ptr(), b.vals.as_ptr());
+            let (mp, sp, tp) = (marker.as_mut_ptr(), acc.as_mut_ptr(), touched.as_mut_ptr());
+            let mut nt = 0usize;
             for p in a.row_ptr[i]..a.row_ptr[i + 1] {
                 // SAFETY (every unchecked read below): both matrices passed `check`, so
                 // `p < a.nnz()`, `k < a.ncols = b.nrows` (`b.row_ptr` has `k + 1`), the row
                 // starts of `b` lie within its entries, and `j < b.ncols`, the length of
-                // `marker` and `acc`.
-                let (k, raw) = unsafe { (*a.col_idx.get_unchecked(p), *a.vals.get_unchecked(p)) };
-                let x = f(i, k, raw);
-                let (lo, hi) = unsafe { (*b.row_ptr.get_unchecked(k), *b.row_ptr.get_unchecked(k + 1)) };
-                for q in lo..hi {
-                    let (j, y) = unsafe { (*b.col_idx.get_unchecked(q), *b.vals.get_unchecked(q)) };
-                    let m = unsafe { marker.get_unchecked_mut(j) };
-                    let s = unsafe { acc.get_unchecked_mut(j) };
-                    if *m != mark {
-                        *m = mark;
-                        *s = 0.0;
-                        touched.push(j);
+                // `marker`, `acc` and `touched` (a row touches each column at most once).
+                unsafe {
+                    let (k, raw) = (*a_col.add(p), *a_val.add(p));
+                    let x = f(i, k, raw);
+                    let (lo, hi) = (*b_ptr.add(k), *b_ptr.add(k + 1));
+                    for q in lo..hi {
+                        let (j, y) = (*b_col.add(q), *b_val.add(q));
+                        if *mp.add(j) != mark {
+                            *mp.add(j) = mark;
+                            // `0 + x y`, not `x y`: the sum from +0 (a −0 product gives +0).
+                            *sp.add(j) = 0.0 + x * y;
+                            *tp.add(nt) = j;
+                            nt += 1;
+                        } else {
+                            *sp.add(j) += x * y;
+                        }
                     }
-                    *s += x * y;
                 }
             }
+            let touched = &mut touched[..nt];
             touched.sort_unstable();
             cols.extend_from_slice(touched);
             vals.extend(touched.iter().map(|&j| acc[j]));
