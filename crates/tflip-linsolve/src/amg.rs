@@ -38,7 +38,13 @@
 //! Every product is row-parallel with each row summed in a fixed order, and the setup is
 //! serial where it is greedy: the preconditioner is bitwise the same for any thread count.
 //! The cycle works in vectors allocated once with the hierarchy, and fuses each product with
-//! the update that follows it (`x + P x_c`, `b − A x`, `r − A d`).
+//! the update that follows it (`x + P x_c`, `b − A x`, `r − A d`). Where a level's `A P` (a
+//! by-product of its Galerkin operator) has fewer entries than `A` — the face + edge
+//! matrices' finest level (rotated 64³: 3.6M against 6.1M), every first coarse level — it is
+//! kept, and the residual after the coarse correction is `res − (A P) x_c` instead of
+//! `b − A x`: equal but for round-off, over fewer entries (64³ pcg-amg, 3 alternated runs:
+//! rotated 0.628–0.683 → 0.598–0.664 s, planar 0.425–0.477 → 0.397–0.436 s, the same
+//! iterations).
 use crate::csr::{CsrMatrix, Operator};
 use crate::error::SolveError;
 use rayon::prelude::*;
@@ -64,6 +70,10 @@ struct Level {
     hi: f64,
     p: Operator<'static>,
     r: Operator<'static>,
+    /// `A P`, kept when it has fewer entries than `A`: the residual after the coarse
+    /// correction `x ← x + P x_c` is then `res − (A P) x_c` (`res` the residual before it),
+    /// a product over `A P`'s entries instead of `A`'s.
+    ap: Option<Operator<'static>>,
 }
 
 /// The coarsest level: a dense LU factorization (row-major, pivots).
@@ -430,7 +440,8 @@ impl Amg {
                 delta - omega * inv_diag_f[i] * x
             });
             let r = p.transpose();
-            let coarse = r.product(&cur.product(&p));
+            let ap = cur.product(&p);
+            let coarse = r.product(&ap);
             // The smoother's interval must contain the spectrum: a power-iteration estimate
             // can fall short of it (and Chebyshev then amplifies what lies above), so the
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
@@ -442,6 +453,7 @@ impl Amg {
                 hi,
                 p: Operator::owned(Cow::Owned(p)),
                 r: Operator::owned(Cow::Owned(r)),
+                ap: (ap.nnz() < cur.nnz()).then(|| Operator::owned(Cow::Owned(ap))),
             });
             cur = Cow::Owned(coarse);
         }
@@ -495,7 +507,10 @@ fn cycle(levels: &[Level], coarse: &DenseLu, work: &mut [Work], b: &[f64], x: &m
     lev.r.mul_vec(&w.res, &mut w.bc);
     cycle(&levels[1..], coarse, coarser, &w.bc, &mut w.xc);
     lev.p.mul_update(&w.xc, x, |_, x, s| x + s);
-    lev.a.mul_update(x, &mut w.res, |i, _, s| b[i] - s);
+    match &lev.ap {
+        Some(ap) => ap.mul_update(&w.xc, &mut w.res, |_, r, s| r - s),
+        None => lev.a.mul_update(x, &mut w.res, |i, _, s| b[i] - s),
+    }
     chebyshev(lev, x, w, false, false);
 }
 
@@ -581,6 +596,24 @@ mod tests {
             assert_eq!(rows_of(&s), pattern(&g));
             assert!(s.vals.iter().all(|v| *v == 1.0));
         }
+    }
+
+    /// The residual after the coarse correction taken through the kept `A P` is the one
+    /// through `A` to round-off: the cycle is the same operator either way (on a 24³
+    /// Laplacian, whose first coarse level's `A P` has fewer entries than its matrix).
+    #[test]
+    fn the_cycle_through_a_p_is_the_cycle_through_a() {
+        let a = poisson(24);
+        let mut amg = Amg::new(&a).unwrap();
+        assert!(amg.levels.iter().any(|l| l.ap.is_some()), "the test needs a level that keeps A P");
+        let r: Vec<f64> = (0..a.nrows).map(|i| ((i * 7919) % 101) as f64 / 101.0 - 0.5).collect();
+        let (mut z_ap, mut z_a) = (vec![0.0; a.nrows], vec![0.0; a.nrows]);
+        amg.apply(&r, &mut z_ap);
+        amg.levels.iter_mut().for_each(|l| l.ap = None);
+        amg.apply(&r, &mut z_a);
+        let diff = z_ap.iter().zip(&z_a).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let scale = z_a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(diff <= 1e-12 * scale, "cycle through A P differs by {diff:e} (scale {scale:e})");
     }
 
     /// Where every off-diagonal coupling is strong the filtered matrix is the matrix itself
