@@ -291,7 +291,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
             let count = block_particles(b).len();
             // Parts: twice the threads × the block's share of the pass's particles, rounded
             // (on 2 threads a block with 3/8 of them or more is split), and one on one
-            // thread. Each task is its own piece of work (`with_max_len(1)`): rayon's
+            // thread. Each task is its own piece of work (see the list below): rayon's
             // default halving had put the dam's two large blocks of a pass on one thread
             // (5.5 ms on 2 threads against 7.7 on one).
             let parts = if total == 0 || threads == 1 { 1 } else { ((4 * threads * count + total) / (2 * total)).clamp(1, ny) };
@@ -315,8 +315,28 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                 tasks.push((b, y0..y1, true, k));
             }
         }
+        // The particles of cell rows `rows.start − 1 ..= rows.end` of each of block `b`'s
+        // planes, in order (all of them for an unsplit block): what a task walks.
+        let task_ranges = |b: usize, rows: &std::ops::Range<usize>| -> Vec<std::ops::Range<usize>> {
+            let (c0, c1) = (rows.start.saturating_sub(1), rows.end.saturating_add(1).min(ny));
+            (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx)).collect()
+        };
+        // The tasks are taken largest first (by particle count) from one shared list by one
+        // worker per thread, each taking the next when it is done (list scheduling; the
+        // atomic is the list's integer cursor, no sum goes through it): the tasks write
+        // disjoint samples, so which thread runs which changes nothing in the bits. Handed to
+        // rayon one by one (`with_max_len(1)`), its halving put a pass's two large parts on
+        // one thread and the two small ones on the other (pool, 2 threads: 168k against 104k
+        // particles in one pass). Fixed queues per thread balanced the counts but not a
+        // thread the machine slows (the dam's P2G lost 3 %). Median P2G of 5 alternated
+        // `bench-step` runs: pool 12.98 → 11.90 ms, isotropic 9.42 → 8.58, cube 5.56 → 4.88,
+        // dam 3.68 → 3.81.
+        let load: Vec<usize> = tasks.iter().map(|(b, rows, _, _)| task_ranges(*b, rows).iter().map(|r| r.len()).sum()).collect();
+        let mut order: Vec<usize> = (0..tasks.len()).collect();
+        order.sort_by_key(|&t| std::cmp::Reverse(load[t]));
+        let next = std::sync::atomic::AtomicUsize::new(0);
         let slabs = &slabs;
-        tasks.into_par_iter().with_max_len(1).for_each(|(b, rows, clip, k)| {
+        let run = |(b, rows, clip, k): (usize, std::ops::Range<usize>, bool, usize)| {
             // The task's jobs as the particle loop reads them: plain values (lattice, first
             // sample of the slab, the velocity components summed), no lookups per particle.
             let kernels: Vec<(Lattice, usize, [usize; 2], bool, Slab)> = jobs
@@ -327,12 +347,13 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                     (j.lattice, block_planes(b, j.lattice.shape[2]).0 * j.lattice.plane(), c, j.comps.len() == 2, slab)
                 })
                 .collect();
-            // The particles of cell rows `rows.start − 1 ..= rows.end` of each of the block's
-            // planes, in order (all of them for an unsplit block).
-            let (c0, c1) = (rows.start.saturating_sub(1), rows.end.saturating_add(1).min(ny));
-            let ranges: Vec<std::ops::Range<usize>> =
-                (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx)).collect();
+            let ranges = task_ranges(b, &rows);
             dispatch(P2gTask { grid, p, ranges: &ranges, kernels: &kernels, rows, clip });
+        };
+        (0..threads.min(tasks.len())).into_par_iter().with_max_len(1).for_each(|_| loop {
+            let t = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let Some(&t) = order.get(t) else { break };
+            run(tasks[t].clone());
         });
     }
     for (job, a) in jobs.iter().zip(&acc) {
