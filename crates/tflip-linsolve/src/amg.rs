@@ -40,7 +40,8 @@
 //! The cycle works in vectors allocated once with the hierarchy, and fuses each product with
 //! the update that follows it (`x + P x_c`, `b − A x`, `r − A d`). Where a level's `A P` (a
 //! by-product of its Galerkin operator) has fewer entries than `A` — the face + edge
-//! matrices' finest level (rotated 64³: 3.6M against 6.1M), every first coarse level — it is
+//! matrices' finest level (rotated 64³: 3.6M against 6.1M), the first coarse level of every
+//! exported 64³ system — it is
 //! kept, and the residual after the coarse correction is `res − (A P) x_c` instead of
 //! `b − A x`: equal but for round-off, over fewer entries (64³ pcg-amg, 3 alternated runs:
 //! rotated 0.628–0.683 → 0.598–0.664 s, planar 0.425–0.477 → 0.397–0.436 s, the same
