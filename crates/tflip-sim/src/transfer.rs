@@ -331,12 +331,14 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
         // thread the machine slows (the dam's P2G lost 3 %). Median P2G of 5 alternated
         // `bench-step` runs: pool 12.98 → 11.90 ms, isotropic 9.42 → 8.58, cube 5.56 → 4.88,
         // dam 3.68 → 3.81.
-        let load: Vec<usize> = tasks.iter().map(|(b, rows, _, _)| task_ranges(*b, rows).iter().map(|r| r.len()).sum()).collect();
+        let ranges: Vec<Vec<std::ops::Range<usize>>> = tasks.iter().map(|(b, rows, _, _)| task_ranges(*b, rows)).collect();
+        let load: Vec<usize> = ranges.iter().map(|r| r.iter().map(|r| r.len()).sum()).collect();
         let mut order: Vec<usize> = (0..tasks.len()).collect();
         order.sort_by_key(|&t| std::cmp::Reverse(load[t]));
         let next = std::sync::atomic::AtomicUsize::new(0);
         let slabs = &slabs;
-        let run = |(b, rows, clip, k): (usize, std::ops::Range<usize>, bool, usize)| {
+        let run = |t: usize| {
+            let (b, ref rows, clip, k) = tasks[t];
             // The task's jobs as the particle loop reads them: plain values (lattice, first
             // sample of the slab, the velocity components summed), no lookups per particle.
             let kernels: Vec<(Lattice, usize, [usize; 2], bool, Slab)> = jobs
@@ -347,13 +349,12 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                     (j.lattice, block_planes(b, j.lattice.shape[2]).0 * j.lattice.plane(), c, j.comps.len() == 2, slab)
                 })
                 .collect();
-            let ranges = task_ranges(b, &rows);
-            dispatch(P2gTask { grid, p, ranges: &ranges, kernels: &kernels, rows, clip });
+            dispatch(P2gTask { grid, p, ranges: &ranges[t], kernels: &kernels, rows: rows.clone(), clip });
         };
         (0..threads.min(tasks.len())).into_par_iter().with_max_len(1).for_each(|_| loop {
             let t = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             let Some(&t) = order.get(t) else { break };
-            run(tasks[t].clone());
+            run(t);
         });
     }
     for (job, a) in jobs.iter().zip(&acc) {
