@@ -114,8 +114,10 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
     println!("# copy bandwidth measured now: {:.1} GB/s (read + write)", bw / 1e9);
     println!("| stage | s/step | throughput | bytes/step | bound s/step | time / bound |");
     println!("|---|---|---|---|---|---|");
+    let mut in_stages = 0.0;
     for (t, b0) in pipeline.timings().iter().zip(before) {
         let s = (t.seconds - b0) / steps;
+        in_stages += s;
         let (bytes, per, unit) = match t.name {
             "sort" => (112.0 * n, n, "particles/s"),
             "p2g" => (48.0 * n + 24.0 * acc_samples + 8.0 * samples, n, "particles/s"),
@@ -137,9 +139,11 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
         );
     }
     println!(
-        "# wall {:.3} s/step; projection: {:.1} iterations/step, {:.0} unknowns, {:.0} nnz (means); \
+        "# wall {:.5} s/step, {:.5} of it outside the stages (the step's finite check and kinetic energy); \
+         projection: {:.1} iterations/step, {:.0} unknowns, {:.0} nnz (means); \
          assembly {:.5} s, solve {:.5} s, update + divergence {:.5} s per step",
         wall / steps,
+        wall / steps - in_stages,
         iters / steps,
         unknowns / steps,
         nnz / steps,

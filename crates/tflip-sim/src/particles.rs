@@ -42,10 +42,32 @@ impl Particles {
             }
         }
     }
-    /// Kinetic energy with mass `ρ h³ / per_cell` per particle, J.
+    /// Kinetic energy `Σ ½ m |v|²` with mass `m = ρ h³ / per_cell` per particle, J: summed
+    /// per chunk of [`PARTICLE_CHUNK`] particles in order, then over the chunks in order
+    /// from +0, so the same bits for any thread count.
     pub fn kinetic_energy(&self, mass: f64) -> f64 {
-        self.v.iter().map(|v| 0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])).sum()
+        let parts: Vec<f64> = self.v.par_chunks(PARTICLE_CHUNK).map(|v| chunk_energy(v, mass)).collect();
+        parts.into_iter().fold(0.0, |e, p| e + p)
     }
+    /// [`Self::kinetic_energy`] (the same bits) when every position and velocity component
+    /// is finite, else `None`: one pass over the particles for the step's check and its
+    /// energy. Each chunk's components are folded without branching (a vectorized test);
+    /// whether all are finite does not depend on the order the chunks are tested in.
+    pub fn finite_kinetic_energy(&self, mass: f64) -> Option<f64> {
+        let finite = |c: &[[f64; 3]]| c.as_flattened().iter().fold(true, |a, v| a & v.is_finite());
+        let parts: Vec<Option<f64>> = self
+            .x
+            .par_chunks(PARTICLE_CHUNK)
+            .zip(self.v.par_chunks(PARTICLE_CHUNK))
+            .map(|(x, v)| (finite(x) && finite(v)).then(|| chunk_energy(v, mass)))
+            .collect();
+        parts.into_iter().try_fold(0.0, |e, p| p.map(|p| e + p))
+    }
+}
+
+/// One chunk's `Σ ½ m |v|²`, in order.
+fn chunk_energy(v: &[[f64; 3]], mass: f64) -> f64 {
+    v.iter().map(|v| 0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])).sum()
 }
 
 /// The cell containing a position (may be outside the grid).
@@ -298,6 +320,38 @@ mod tests {
                 // Sorted already: the same particles back, and the same bins.
                 let again = pool.install(|| sort_by_cell(&mut got, &dims));
                 assert!(got == want && again == bins, "{threads} threads, sorted input");
+            }
+        }
+    }
+
+    /// The step's check: the kinetic energy (exact here: `½ · 2 · |(1, 2, 2)|² = 9` per
+    /// particle, integers all the way) with the same bits as [`Particles::kinetic_energy`]
+    /// for any thread count, and `None` as soon as one component of one position or velocity
+    /// is NaN or infinite — in the first chunk, a middle one and the short last one.
+    #[test]
+    fn the_step_check_is_the_energy_or_none() {
+        let n = 3 * PARTICLE_CHUNK + 17;
+        let mut p = Particles::default();
+        for i in 0..n {
+            p.push([i as f64, 0.5, 0.25], [1.0, -2.0, 2.0]);
+        }
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let (e, f) = pool.install(|| (p.kinetic_energy(2.0), p.finite_kinetic_energy(2.0)));
+            assert_eq!(e, 9.0 * n as f64);
+            assert_eq!(f.map(f64::to_bits), Some(e.to_bits()), "{threads} threads");
+        }
+        for i in [0, PARTICLE_CHUNK + 5, n - 1] {
+            for (d, bad) in [(0, f64::NAN), (1, f64::INFINITY), (2, f64::NEG_INFINITY)] {
+                for velocity in [false, true] {
+                    let mut q = p.clone();
+                    if velocity {
+                        q.v[i][d] = bad;
+                    } else {
+                        q.x[i][d] = bad;
+                    }
+                    assert_eq!(q.finite_kinetic_energy(2.0), None, "particle {i}, axis {d}, {bad}, velocity {velocity}");
+                }
             }
         }
     }

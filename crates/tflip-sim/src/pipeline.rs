@@ -202,10 +202,9 @@ impl Pipeline {
         }
         s.step += 1;
         s.time = s.step_end.take().unwrap_or(s.step as f64 * s.dt);
-        if s.particles.x.iter().flatten().chain(s.particles.v.iter().flatten()).any(|v| !v.is_finite()) {
+        let Some(kinetic_energy) = s.particles.finite_kinetic_energy(s.particle_mass) else {
             return Err(SimError::NonFinite { step: s.step, what: "particle position or velocity" });
-        }
-        let kinetic_energy = s.particles.kinetic_energy(s.particle_mass);
+        };
         if !kinetic_energy.is_finite() {
             return Err(SimError::NonFinite { step: s.step, what: "kinetic energy" });
         }
