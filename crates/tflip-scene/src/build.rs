@@ -92,7 +92,7 @@ pub fn build_with_solver(scene: Scene, solver: Box<dyn tflip_linsolve::LinearSol
     if !emitters.is_empty() {
         stages.push(Box::new(Emit(emitters.clone())));
     }
-    stages.push(Box::new(SortParticles));
+    stages.push(Box::new(SortParticles::default()));
     stages.push(Box::new(ParticlesToGrid));
     stages.push(Box::new(Classify));
     let solid_rest = || tflip_projection::SolidRest::new(method, &state.solids);

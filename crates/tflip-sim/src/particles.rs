@@ -154,7 +154,7 @@ pub fn bins_of(dims: &GridDims, x: [Lanes; 3]) -> [usize; LANES] {
 /// One parallel task's sort keys ([`bins_of`]), as a lane kernel.
 struct BinChunk<'a> {
     dims: &'a GridDims,
-    keys: &'a mut [usize],
+    keys: &'a mut [u32],
     xs: &'a [[f64; 3]],
 }
 
@@ -163,7 +163,8 @@ impl Kernel for BinChunk<'_> {
     fn run(self) {
         for (k, xg) in self.keys.chunks_mut(LANES).zip(self.xs.chunks(LANES)) {
             let b = bins_of(self.dims, lane_group(xg));
-            k.copy_from_slice(&b[..k.len()]);
+            // Cell indices fit 32 bits (`sort_by_cell` checks the grid's cell count).
+            k.iter_mut().zip(b).for_each(|(k, b)| *k = b as u32);
         }
     }
 }
@@ -186,19 +187,40 @@ impl CellBins {
     }
 }
 
+/// The sort's working memory, kept between steps by the stage that sorts
+/// ([`crate::stages::SortParticles`]): the keys, and the arrays the particles are moved into
+/// — after a sort they hold the previous order, whose memory the next sort writes into.
+/// Allocating those two arrays afresh each step gave glibc's heap the chance to hand out
+/// never-touched pages: on the pool (2 × 11.8 MB) whole runs of steps faulted in 5,761
+/// pages each (read from `/proc/self/stat`), and those sorts took 10–15 ms instead of 3–5.
+#[derive(Default)]
+pub struct SortScratch {
+    keys: Vec<u32>,
+    spare: Particles,
+}
+
 /// Reorder `p` by cell (stable counting sort) and return the bins. Keys ([`bins_of`]) are
 /// computed in parallel and counted serially; the particles are then moved to their sorted
 /// places by tasks that each own a range of cells holding about equal numbers of them: a
 /// task scans every key in order and moves its cells' particles, so each cell keeps its
 /// particles in their old order, the stable sort's one result whatever the task count.
 pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
+    sort_by_cell_in(p, dims, &mut SortScratch::default())
+}
+
+/// [`sort_by_cell`] in `scratch`'s memory (the same order and bins).
+pub fn sort_by_cell_in(p: &mut Particles, dims: &GridDims, scratch: &mut SortScratch) -> CellBins {
     let n = p.len();
-    let mut keys = vec![0usize; n];
-    keys.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(keys, xs)| dispatch(BinChunk { dims, keys, xs }));
     let cells = dims.num_cells();
+    // 32-bit keys: half the bytes each task's scan below reads.
+    assert!(u32::try_from(cells).is_ok(), "sort: {cells} cells do not fit 32-bit keys");
+    let keys = &mut scratch.keys;
+    keys.clear();
+    keys.resize(n, 0);
+    keys.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(keys, xs)| dispatch(BinChunk { dims, keys, xs }));
     let mut start = vec![0usize; cells + 1];
-    for &k in &keys {
-        start[k + 1] += 1;
+    for &k in keys.iter() {
+        start[k as usize + 1] += 1;
     }
     for c in 0..cells {
         start[c + 1] += start[c];
@@ -211,7 +233,11 @@ pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
     let tasks = rayon::current_num_threads().clamp(1, 16).min(n.div_ceil(PARTICLE_CHUNK));
     let mut bounds: Vec<usize> = (0..tasks).map(|t| start.partition_point(|&s| s < t * n / tasks).min(cells)).collect();
     bounds.push(cells);
-    let (mut x, mut v) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (x, v) = (&mut scratch.spare.x, &mut scratch.spare.v);
+    x.clear();
+    v.clear();
+    x.reserve(n);
+    v.reserve(n);
     {
         let (mut xr, mut vr) = (&mut x.spare_capacity_mut()[..n], &mut v.spare_capacity_mut()[..n]);
         let mut jobs = Vec::with_capacity(tasks);
@@ -222,13 +248,15 @@ pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
             (xr, vr) = (xb, vb);
             jobs.push((w[0]..w[1], xa, va));
         }
-        let (keys, start, old) = (&keys, &start, &*p);
+        let (keys, start, old) = (&*keys, &start, &*p);
         jobs.into_par_iter().for_each(|(own, xs, vs)| {
             let base = start[own.start];
             let mut next: Vec<usize> = start[own.clone()].iter().map(|s| s - base).collect();
+            // `k ∈ own` as one unsigned compare: `k − lo` wraps above `hi − lo` below `lo`.
+            let (lo, span) = (own.start as u32, (own.end - own.start) as u32);
             for (i, &k) in keys.iter().enumerate() {
-                if own.contains(&k) {
-                    let j = &mut next[k - own.start];
+                if k.wrapping_sub(lo) < span {
+                    let j = &mut next[(k - lo) as usize];
                     xs[*j].write(old.x[i]);
                     vs[*j].write(old.v[i]);
                     *j += 1;
@@ -244,7 +272,9 @@ pub fn sort_by_cell(p: &mut Particles, dims: &GridDims) -> CellBins {
         x.set_len(n);
         v.set_len(n);
     }
-    (p.x, p.v) = (x, v);
+    // The sorted arrays become the particles'; the old ones the next sort's spare.
+    std::mem::swap(&mut p.x, x);
+    std::mem::swap(&mut p.v, v);
     CellBins { start }
 }
 
@@ -320,6 +350,39 @@ mod tests {
                 // Sorted already: the same particles back, and the same bins.
                 let again = pool.install(|| sort_by_cell(&mut got, &dims));
                 assert!(got == want && again == bins, "{threads} threads, sorted input");
+            }
+        }
+    }
+
+    /// One [`SortScratch`] kept across sorts, as the sort stage keeps it, gives the stable
+    /// sort every time: particle counts that grow, shrink and grow past every earlier one,
+    /// an input already sorted, a single particle, for 1 and 3 threads.
+    #[test]
+    fn a_kept_scratch_sorts_as_a_fresh_one() {
+        let dims = GridDims::new([6, 5, 4], 0.5);
+        let hi = [6.0, 5.0, 4.0].map(|n| n * dims.h);
+        let mut rng = crate::rng::Rng::new(11);
+        let mut make = |n: usize| {
+            let mut p = Particles::default();
+            for i in 0..n {
+                p.push(hi.map(|h| (-0.05 + 1.1 * rng.uniform()) * h), [i as f64, 1.0, -(i as f64)]);
+            }
+            p
+        };
+        let cases = [make(20_000), make(700), make(45_000), make(1), make(9_000)];
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut scratch = SortScratch::default();
+            for (c, case) in cases.iter().enumerate() {
+                let mut order: Vec<usize> = (0..case.len()).collect();
+                order.sort_by_key(|&i| bin_of(&dims, case.x[i]));
+                let want = Particles { x: order.iter().map(|&i| case.x[i]).collect(), v: order.iter().map(|&i| case.v[i]).collect() };
+                let mut got = case.clone();
+                for pass in 0..2 {
+                    let bins = pool.install(|| sort_by_cell_in(&mut got, &dims, &mut scratch));
+                    assert!(got == want, "case {c}, pass {pass}, {threads} threads");
+                    assert_eq!(bins.total(), case.len());
+                }
             }
         }
     }

@@ -4,7 +4,7 @@ use crate::advection::{advect, Deflection};
 use crate::cfl::{courant, grid_speed_bound, particle_speed_max, AdaptiveClock};
 use crate::emitter::Emitter;
 use crate::forces;
-use crate::particles::{classify, classify_binned, sort_by_cell};
+use crate::particles::{classify, classify_binned, sort_by_cell, sort_by_cell_in, SortScratch};
 use crate::pipeline::{SimError, SimState, Stage};
 use crate::surface::{self, EtaOtherwise};
 use crate::transfer::{grid_to_particles, particles_to_grid};
@@ -46,14 +46,16 @@ impl Stage for Emit {
 }
 
 /// Before step 2: order the particles by cell (stable counting sort), so the transfers walk
-/// the grid cell by cell.
-pub struct SortParticles;
+/// the grid cell by cell. The stage keeps the sort's working memory between steps
+/// ([`SortScratch`]).
+#[derive(Default)]
+pub struct SortParticles(SortScratch);
 impl Stage for SortParticles {
     fn name(&self) -> &'static str {
         "sort"
     }
     fn run(&mut self, s: &mut SimState) -> Result<(), SimError> {
-        s.bins = Some(sort_by_cell(&mut s.particles, &s.solids.dims));
+        s.bins = Some(sort_by_cell_in(&mut s.particles, &s.solids.dims, &mut self.0));
         Ok(())
     }
 }
