@@ -163,7 +163,7 @@ impl Kernel for BinChunk<'_> {
     fn run(self) {
         for (k, xg) in self.keys.chunks_mut(LANES).zip(self.xs.chunks(LANES)) {
             let b = bins_of(self.dims, lane_group(xg));
-            // Cell indices fit 32 bits (`sort_by_cell` checks the grid's cell count).
+            // Cell indices fit 32 bits (`sort_by_cell_in` checks the grid's cell count).
             k.iter_mut().zip(b).for_each(|(k, b)| *k = b as u32);
         }
     }
@@ -385,6 +385,20 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A grid of more cells than a `u32` counts (here exactly one more) is refused before
+    /// any key is written: its keys would be truncated. (Grids up to that size are the
+    /// other tests'; one at the limit would need a 32 GiB count array.)
+    #[test]
+    fn the_sort_refuses_a_grid_past_32_bit_keys() {
+        let mut p = Particles::default();
+        p.push([0.5, 0.5, 0.5], [0.0; 3]);
+        let past = GridDims::new([1 << 16, 1 << 16, 1], 1.0);
+        assert_eq!(past.num_cells(), u32::MAX as usize + 1);
+        let refused = std::panic::catch_unwind(move || sort_by_cell(&mut p, &past)).unwrap_err();
+        let message = refused.downcast_ref::<String>().expect("a formatted message");
+        assert!(message.contains("4294967296 cells do not fit 32-bit keys"), "{message}");
     }
 
     /// The step's check: the kinetic energy (exact here: `½ · 2 · |(1, 2, 2)|² = 9` per
