@@ -214,8 +214,9 @@ pub fn sort_by_cell_in(p: &mut Particles, dims: &GridDims, scratch: &mut SortScr
     let cells = dims.num_cells();
     // 32-bit keys: half the bytes each task's scan below reads.
     assert!(u32::try_from(cells).is_ok(), "sort: {cells} cells do not fit 32-bit keys");
+    // Every key is written below, so the kept ones are not zeroed first: `resize` only
+    // fills what the count grew by.
     let keys = &mut scratch.keys;
-    keys.clear();
     keys.resize(n, 0);
     keys.par_chunks_mut(PARTICLE_CHUNK).zip(p.x.par_chunks(PARTICLE_CHUNK)).for_each(|(keys, xs)| dispatch(BinChunk { dims, keys, xs }));
     let mut start = vec![0usize; cells + 1];
