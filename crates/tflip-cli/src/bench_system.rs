@@ -21,6 +21,11 @@ pub struct BenchSystemArgs {
     /// pyref/bench/requirements.txt`); omit to skip PyAMG.
     #[arg(long)]
     python: Option<PathBuf>,
+    /// Solve each system this many times with each solver (and PyAMG) and report the fastest
+    /// (on a noisy machine the minimum is the steadiest figure); the AMG setup shown is the
+    /// fastest of as many builds.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
 }
 
 fn header_and_lines(path: &Path) -> Result<(String, Vec<String>), String> {
@@ -80,7 +85,13 @@ pub fn read_vector(path: &Path) -> Result<Vec<f64>, String> {
 }
 
 pub fn run(a: BenchSystemArgs) -> Result<(), String> {
-    println!("# tflip bench-system: {} rayon threads, rtol {:e}", rayon::current_num_threads(), a.tol);
+    let repeat = a.repeat as usize;
+    println!(
+        "# tflip bench-system: {} rayon threads, rtol {:e}, {}",
+        rayon::current_num_threads(),
+        a.tol,
+        if repeat == 1 { "one solve each".to_string() } else { format!("the fastest of {repeat} solves each") }
+    );
     println!("| system | unknowns | nnz | solver | seconds | iterations | rel. residual | PyAMG s / this s |");
     println!("|---|---|---|---|---|---|---|---|");
     let params = SolverParams { rel_tol: a.tol, max_iters: 2000 };
@@ -96,8 +107,13 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
             None => None,
             Some(py) => {
                 let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pyref/bench/pyamg_solve.py");
-                let out =
-                    Command::new(py).arg(&script).arg(d).arg(a.tol.to_string()).output().map_err(|e| format!("{}: {e}", py.display()))?;
+                let out = Command::new(py)
+                    .arg(&script)
+                    .arg(d)
+                    .arg(a.tol.to_string())
+                    .arg(repeat.to_string())
+                    .output()
+                    .map_err(|e| format!("{}: {e}", py.display()))?;
                 if !out.status.success() {
                     return Err(format!("PyAMG on {}: {}", d.display(), String::from_utf8_lossy(&out.stderr)));
                 }
@@ -110,10 +126,18 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
         // includes its setup; the hierarchy is also built once alone, just before, to show
         // its share (the same deterministic hierarchy the solve builds).
         let amg_setup = if a.solvers.iter().any(|k| k.uses_amg()) {
-            let t = Instant::now();
-            let h = tflip_linsolve::Amg::new(&m);
-            let s = t.elapsed().as_secs_f64();
-            h.ok().map(|_| s)
+            let mut best: Option<f64> = None;
+            for _ in 0..repeat {
+                let t = Instant::now();
+                let h = tflip_linsolve::Amg::new(&m);
+                let s = t.elapsed().as_secs_f64();
+                if h.is_err() {
+                    best = None;
+                    break;
+                }
+                best = Some(best.map_or(s, |b| b.min(s)));
+            }
+            best
         } else {
             None
         };
@@ -123,9 +147,19 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
                 continue;
             }
             let mut x = vec![0.0; m.nrows];
-            let t = Instant::now();
-            let r = kind.build(params).solve(&m, &b, &mut x);
-            let s = t.elapsed().as_secs_f64();
+            // The fastest of `repeat` solves (each from zero: the same deterministic result).
+            let (mut r, mut s) = (None, f64::INFINITY);
+            for _ in 0..repeat {
+                let t = Instant::now();
+                let res = kind.build(params).solve(&m, &b, &mut x);
+                s = s.min(t.elapsed().as_secs_f64());
+                let failed = res.is_err();
+                r = Some(res);
+                if failed {
+                    break;
+                }
+            }
+            let r = r.expect("at least one solve");
             let label = match amg_setup {
                 Some(setup) if kind.uses_amg() => format!("{} (setup {setup:.3} s)", kind.name()),
                 _ => kind.name().to_string(),

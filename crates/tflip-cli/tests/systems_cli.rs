@@ -43,6 +43,12 @@ fn exported_system_is_complete_and_solves_in_bench_system() {
     let setup: f64 = cols[4].trim_start_matches("bicgstab-amg (setup ").trim_end_matches(" s)").parse().unwrap_or_else(|_| panic!("{row}"));
     let total: f64 = cols[5].parse().unwrap_or_else(|_| panic!("{row}"));
     assert!(setup > 0.0 && setup.is_finite() && total > 0.0, "{row}");
+    // `--repeat N` solves N times and prints one row per solver, the fastest, saying so.
+    let (ok, out, err) = tflip(&["bench-system", d, "--solvers", "bicgstab-ilu0,bicgstab-amg", "--repeat", "3"]);
+    assert!(ok, "{err}");
+    assert!(out.lines().next().is_some_and(|l| l.ends_with("the fastest of 3 solves each")), "{out}");
+    assert_eq!(out.lines().filter(|l| l.contains("| bicgstab-ilu0 |")).count(), 1, "{out}");
+    assert_eq!(out.lines().filter(|l| l.contains("| bicgstab-amg (setup ")).count(), 1, "{out}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -54,6 +60,8 @@ fn export_and_bench_report_bad_input() {
     std::fs::create_dir_all(&empty).unwrap();
     let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap()]);
     assert!(!ok && err.contains("matrix.mtx"), "{err}");
+    let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap(), "--repeat", "0"]);
+    assert!(!ok && err.contains("invalid value '0' for '--repeat"), "{err}");
     std::fs::write(empty.join("matrix.mtx"), "%%MatrixMarket matrix coordinate real general\n2 2 3\n1 1 1.0\n").unwrap();
     std::fs::write(empty.join("rhs.mtx"), "%%MatrixMarket matrix array real general\n2 1\n1\n1\n").unwrap();
     let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap()]);
