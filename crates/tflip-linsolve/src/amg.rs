@@ -35,6 +35,18 @@
 //! same before and after the coarse correction, so for a symmetric matrix the cycle is a
 //! symmetric operator (usable in PCG).
 //!
+//! The cycle runs in `f32` (the setup in `f64`): each level's matrices are kept as
+//! `CycleMatrix` (`csr.rs`) copies (`f32` values, rows summed in `f64` as four interleaved partial
+//! sums, so that with AVX2 they vectorize), its vectors and inverse diagonal are `f32`, and
+//! every update is computed in `f64` and rounded once; the coarsest LU solves in `f64`. A
+//! preconditioner only has to be a fixed operator close to `A⁻¹`, and the Krylov iteration
+//! around it (in `f64`, with the `f64` matrix) still reaches 1e-10: on the exported 64³
+//! systems with the same iterations (18 / 17 / 19 with PCG) and the same printed residuals
+//! as the `f64` cycle. The ILU preconditioners store their factors in `f32` the same way.
+//! What it gains (64³, `bench-system --repeat`, alternated with the `f64` cycle): the sum
+//! of the cycles' times in one PCG solve, isotropic 160–222 → 124–151 ms, rotated face + edge
+//! 337–416 → 225–310 ms.
+//!
 //! Every product is row-parallel with each row summed in a fixed order, and the setup is
 //! serial where it is greedy: the preconditioner is bitwise the same for any thread count.
 //! The cycle works in vectors allocated once with the hierarchy, and fuses each product with
@@ -46,7 +58,7 @@
 //! `b − A x`: equal but for round-off, over fewer entries (64³ pcg-amg, 3 alternated runs:
 //! rotated 0.628–0.683 → 0.598–0.664 s, planar 0.425–0.477 → 0.397–0.436 s, the same
 //! iterations).
-use crate::csr::{CsrMatrix, Operator};
+use crate::csr::{CsrMatrix, CycleMatrix, Operator};
 use crate::error::SolveError;
 use rayon::prelude::*;
 use std::borrow::Cow;
@@ -63,18 +75,18 @@ const CHEBYSHEV_DEGREE: usize = 2;
 
 struct Level {
     /// The level's matrix, its prolongator from the next coarser level and its transpose,
-    /// kept only for their products ([`Operator`]: 32-bit indices).
-    a: Operator<'static>,
-    inv_diag: Vec<f64>,
+    /// kept only for the cycle's products, in `f32` (`CycleMatrix` (`csr.rs`)).
+    a: CycleMatrix,
+    inv_diag: Vec<f32>,
     /// Chebyshev interval `[lo, hi]` for the spectrum of `D⁻¹A`.
     lo: f64,
     hi: f64,
-    p: Operator<'static>,
-    r: Operator<'static>,
+    p: CycleMatrix,
+    r: CycleMatrix,
     /// `A P`, kept when it has fewer entries than `A`: the residual after the coarse
     /// correction `x ← x + P x_c` is then `res − (A P) x_c` (`res` the residual before it),
     /// a product over `A P`'s entries instead of `A`'s.
-    ap: Option<Operator<'static>>,
+    ap: Option<CycleMatrix>,
 }
 
 /// The coarsest level: a dense LU factorization (row-major, pivots).
@@ -146,18 +158,39 @@ impl DenseLu {
 /// A smoothed-aggregation hierarchy of one matrix, with the cycle's work vectors.
 pub struct Amg {
     levels: Vec<Level>,
+    /// The finest level's matrix in `f64` with 32-bit indices: what the Krylov iteration
+    /// around the cycle multiplies by ([`Amg::fine_operator`]).
+    fine: Option<Operator<'static>>,
     coarse_a: CsrMatrix,
-    coarse: DenseLu,
+    coarse: Coarsest,
     work: Vec<Work>,
+    /// The cycle's right-hand side and result on the finest level, in `f32`.
+    b32: Vec<f32>,
+    x32: Vec<f32>,
+}
+
+/// The coarsest level: its LU and the `f64` vectors its solve works in.
+struct Coarsest {
+    lu: DenseLu,
+    b: Vec<f64>,
+    x: Vec<f64>,
+}
+
+impl Coarsest {
+    fn solve(&mut self, b: &[f32], x: &mut [f32]) {
+        self.b.iter_mut().zip(b).for_each(|(d, s)| *d = *s as f64);
+        self.lu.solve(&self.b, &mut self.x);
+        x.iter_mut().zip(&self.x).for_each(|(d, s)| *d = *s as f32);
+    }
 }
 
 /// One level's vectors for the cycle: its residual, the smoother's direction, and the next
 /// coarser level's right-hand side and solution.
 struct Work {
-    res: Vec<f64>,
-    d: Vec<f64>,
-    bc: Vec<f64>,
-    xc: Vec<f64>,
+    res: Vec<f32>,
+    d: Vec<f32>,
+    bc: Vec<f32>,
+    xc: Vec<f32>,
 }
 
 /// When a coupling is strong (only attracting, i.e. negative, couplings ever are: a
@@ -407,6 +440,7 @@ impl Amg {
     /// Build the hierarchy of `a` (square, positive diagonal).
     pub fn new(a: &CsrMatrix) -> Result<Amg, SolveError> {
         let mut levels = Vec::new();
+        let mut fine = None;
         // The finest level is read from `a` (its product keeps a compact copy), not cloned.
         let mut cur = Cow::Borrowed(a);
         while cur.nrows > MAX_COARSE && levels.len() < MAX_LEVELS {
@@ -422,11 +456,11 @@ impl Amg {
             // weak ones lumped into the diagonal (Vaněk, Mandel & Brezina 1996), so P only
             // spreads along strong connections and the coarse operators stay sparse.
             let filtered = filter(&cur, &strong);
-            // The level's operator (its compact copy) is made now: the power iteration
-            // multiplies by it when the filtered matrix is the level's own.
-            let a_op = Operator::owned(Cow::Borrowed(&*cur));
+            // The level's `f64` compact copy, for the power iteration when the filtered
+            // matrix is the level's own, and on the finest level for the Krylov iteration.
+            let a_op = (levels.is_empty() || matches!(filtered, Cow::Borrowed(_))).then(|| Operator::owned(Cow::Borrowed(&*cur)));
             let (inv_diag_f, rho) = match &filtered {
-                Cow::Borrowed(_) => (Cow::Borrowed(&inv_diag[..]), spectral_radius(&a_op, &inv_diag)),
+                Cow::Borrowed(_) => (Cow::Borrowed(&inv_diag[..]), spectral_radius(a_op.as_ref().expect("made for this case"), &inv_diag)),
                 Cow::Owned(f) => {
                     let inv = inverse_diagonal(f)?;
                     let rho = spectral_radius(&Operator::new(f), &inv);
@@ -447,14 +481,17 @@ impl Amg {
             // can fall short of it (and Chebyshev then amplifies what lies above), so the
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
             let hi = gershgorin(&cur, &inv_diag);
+            if levels.is_empty() {
+                fine = a_op;
+            }
             levels.push(Level {
-                a: a_op,
-                inv_diag,
+                a: cycle_matrix(&cur)?,
+                inv_diag: inv_diag.iter().map(|&v| v as f32).collect(),
                 lo: hi / 30.0,
                 hi,
-                p: Operator::owned(Cow::Owned(p)),
-                r: Operator::owned(Cow::Owned(r)),
-                ap: (ap.nnz() < cur.nnz()).then(|| Operator::owned(Cow::Owned(ap))),
+                p: cycle_matrix(&p)?,
+                r: cycle_matrix(&r)?,
+                ap: if ap.nnz() < cur.nnz() { Some(cycle_matrix(&ap)?) } else { None },
             });
             cur = Cow::Owned(coarse);
         }
@@ -466,7 +503,8 @@ impl Amg {
                 cur.nrows
             )));
         }
-        let coarse = DenseLu::new(&cur)?;
+        let nc = cur.nrows;
+        let coarse = Coarsest { lu: DenseLu::new(&cur)?, b: vec![0.0; nc], x: vec![0.0; nc] };
         let work = levels
             .iter()
             .map(|l| {
@@ -474,7 +512,8 @@ impl Amg {
                 Work { res: vec![0.0; n], d: vec![0.0; n], bc: vec![0.0; nc], xc: vec![0.0; nc] }
             })
             .collect();
-        Ok(Amg { levels, coarse_a: cur.into_owned(), coarse, work })
+        let n32 = if levels.is_empty() { 0 } else { a.nrows };
+        Ok(Amg { levels, fine, coarse_a: cur.into_owned(), coarse, work, b32: vec![0.0; n32], x32: vec![0.0; n32] })
     }
 
     /// The product by the matrix the hierarchy was built from, through the finest level's
@@ -482,7 +521,7 @@ impl Amg {
     /// copy); `None` when there is no such copy (a matrix solved by the dense LU alone, or
     /// one whose indices do not fit 32 bits).
     pub fn fine_operator(&self) -> Option<Operator<'static>> {
-        self.levels.first().and_then(|l| l.a.shared())
+        self.fine.as_ref().and_then(|a| a.shared())
     }
 
     /// Unknowns per level, finest first (the last is the dense coarsest level).
@@ -490,27 +529,52 @@ impl Amg {
         self.levels.iter().map(|l| l.a.nrows()).chain([self.coarse_a.nrows]).collect()
     }
 
-    /// `z ≈ A⁻¹ r`: one V(1,1) cycle from zero.
+    /// `z ≈ A⁻¹ r`: one V(1,1) cycle from zero, in `f32` (`r` rounded, the result widened;
+    /// see the module doc); a matrix small enough for the dense LU alone is solved in `f64`.
     pub fn apply(&mut self, r: &[f64], z: &mut [f64]) {
-        cycle(&self.levels, &self.coarse, &mut self.work, r, z);
+        if self.levels.is_empty() {
+            self.coarse.lu.solve(r, z);
+            return;
+        }
+        convert(r, &mut self.b32, |v| v as f32);
+        cycle(&self.levels, &mut self.coarse, &mut self.work, &self.b32, &mut self.x32);
+        convert(&self.x32, z, |v| v as f64);
     }
 }
 
+/// A level's matrix for the cycle, refused past 32-bit indices (over 4·10⁹ entries).
+fn cycle_matrix(a: &CsrMatrix) -> Result<CycleMatrix, SolveError> {
+    CycleMatrix::new(a).ok_or_else(|| {
+        SolveError::Factorization(format!("AMG: a level with {} entries and {} columns exceeds 32-bit indices", a.nnz(), a.ncols))
+    })
+}
+
+/// `to_i = f(from_i)`, in parallel chunks for a long vector.
+fn convert<A: Copy + Sync, B: Send>(from: &[A], to: &mut [B], f: impl Fn(A) -> B + Sync) {
+    use crate::kernels::{CHUNK, SERIAL_MAX};
+    let run = |to: &mut [B], from: &[A]| to.iter_mut().zip(from).for_each(|(t, v)| *t = f(*v));
+    if from.len() <= SERIAL_MAX {
+        return run(to, from);
+    }
+    to.par_chunks_mut(CHUNK).zip(from.par_chunks(CHUNK)).for_each(|(t, v)| run(t, v));
+}
+
 /// The V-cycle on `levels` (finest first) for `A x = b`, from `x = 0`.
-fn cycle(levels: &[Level], coarse: &DenseLu, work: &mut [Work], b: &[f64], x: &mut [f64]) {
+fn cycle(levels: &[Level], coarse: &mut Coarsest, work: &mut [Work], b: &[f32], x: &mut [f32]) {
     let (Some(lev), Some((w, coarser))) = (levels.first(), work.split_first_mut()) else {
         coarse.solve(b, x);
         return;
     };
     w.res.copy_from_slice(b);
     chebyshev(lev, x, w, true, true);
-    // w.res = b − A x after the smoother; restrict it, solve the coarse problem, correct.
-    lev.r.mul_vec(&w.res, &mut w.bc);
+    // w.res = b − A x after the smoother; restrict it, solve the coarse problem, correct
+    // (each update in f64, rounded once).
+    lev.r.mul_update(&w.res, &mut w.bc, |_, _, s| s as f32);
     cycle(&levels[1..], coarse, coarser, &w.bc, &mut w.xc);
-    lev.p.mul_update(&w.xc, x, |_, x, s| x + s);
+    lev.p.mul_update(&w.xc, x, |_, x, s| (x as f64 + s) as f32);
     match &lev.ap {
-        Some(ap) => ap.mul_update(&w.xc, &mut w.res, |_, r, s| r - s),
-        None => lev.a.mul_update(x, &mut w.res, |i, _, s| b[i] - s),
+        Some(ap) => ap.mul_update(&w.xc, &mut w.res, |_, r, s| (r as f64 - s) as f32),
+        None => lev.a.mul_update(x, &mut w.res, |i, _, s| (b[i] as f64 - s) as f32),
     }
     chebyshev(lev, x, w, false, false);
 }
@@ -518,7 +582,7 @@ fn cycle(levels: &[Level], coarse: &DenseLu, work: &mut [Work], b: &[f64], x: &m
 /// Chebyshev smoothing of `A x = b` (Saad, Alg. 12.1, preconditioned by `D⁻¹`) with
 /// `w.res = b − A x` on entry (`x` is overwritten when `from_zero`); on exit `x` is smoothed
 /// and, if `want_residual`, `w.res` is its residual.
-fn chebyshev(lev: &Level, x: &mut [f64], w: &mut Work, from_zero: bool, want_residual: bool) {
+fn chebyshev(lev: &Level, x: &mut [f32], w: &mut Work, from_zero: bool, want_residual: bool) {
     let theta = 0.5 * (lev.hi + lev.lo);
     let delta = 0.5 * (lev.hi - lev.lo);
     let sigma = theta / delta;
@@ -530,19 +594,22 @@ fn chebyshev(lev: &Level, x: &mut [f64], w: &mut Work, from_zero: bool, want_res
         if k + 1 == CHEBYSHEV_DEGREE && !want_residual {
             break;
         }
-        lev.a.mul_update(&w.d, &mut w.res, |_, r, s| r - s);
+        lev.a.mul_update(&w.d, &mut w.res, |_, r, s| (r as f64 - s) as f32);
         let rho_new = 1.0 / (2.0 * sigma - rho);
         (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
         rho = rho_new;
     }
 }
 
-/// `d ← c1 d + c2 m ∘ res` and `x ← x + d` (`x ← d` when `overwrite`), in one pass.
-fn step(d: &mut [f64], x: &mut [f64], res: &[f64], m: &[f64], c1: f64, c2: f64, overwrite: bool) {
-    let f = |d: &mut [f64], x: &mut [f64], res: &[f64], m: &[f64]| {
+/// `d ← c1 d + c2 m ∘ res` and `x ← x + d` (`x ← d` when `overwrite`), in one pass; each
+/// entry in `f64`, rounded once.
+fn step(d: &mut [f32], x: &mut [f32], res: &[f32], m: &[f32], c1: f64, c2: f64, overwrite: bool) {
+    let f = |d: &mut [f32], x: &mut [f32], res: &[f32], m: &[f32]| {
         for i in 0..d.len() {
-            d[i] = if c1 == 0.0 { c2 * m[i] * res[i] } else { c1 * d[i] + c2 * m[i] * res[i] };
-            x[i] = if overwrite { d[i] } else { x[i] + d[i] };
+            let mr = m[i] as f64 * res[i] as f64;
+            let di = if c1 == 0.0 { c2 * mr } else { c1 * d[i] as f64 + c2 * mr };
+            d[i] = di as f32;
+            x[i] = if overwrite { di as f32 } else { (x[i] as f64 + di) as f32 };
         }
     };
     use crate::kernels::{CHUNK, SERIAL_MAX};
@@ -601,7 +668,9 @@ mod tests {
 
     /// The residual after the coarse correction taken through the kept `A P` is the one
     /// through `A` to round-off: the cycle is the same operator either way (on a 24³
-    /// Laplacian, whose first coarse level's `A P` has fewer entries than its matrix).
+    /// Laplacian, whose first coarse level's `A P` has fewer entries than its matrix). The
+    /// cycle is in `f32`, so the two differ by its rounding (measured 1.5e-7 of the largest
+    /// entry), not the `f64` cycle's 1e-12; a kept `A P` scaled by 0.999 moves it by 1.4e-4.
     #[test]
     fn the_cycle_through_a_p_is_the_cycle_through_a() {
         let a = poisson(24);
@@ -614,7 +683,7 @@ mod tests {
         amg.apply(&r, &mut z_a);
         let diff = z_ap.iter().zip(&z_a).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
         let scale = z_a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(diff <= 1e-12 * scale, "cycle through A P differs by {diff:e} (scale {scale:e})");
+        assert!(diff <= 1e-5 * scale, "cycle through A P differs by {diff:e} (scale {scale:e})");
     }
 
     /// Where every off-diagonal coupling is strong the filtered matrix is the matrix itself

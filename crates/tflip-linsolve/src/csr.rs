@@ -97,6 +97,115 @@ impl SpmvMatrix {
     }
 }
 
+/// The AMG cycle's copy of a matrix: `f32` values and `u32` indices, 8 bytes per entry.
+///
+/// A preconditioner's products need not be the plain product's bits, so this one is laid
+/// out for speed: each row is summed in `f64` as four partial sums, the `k`-th taking the
+/// row's entries `4m + k` (its first `4 ⌊len/4⌋`), folded as `(s₀ + s₁) + (s₂ + s₃)`, and
+/// then the remaining `len mod 4` entries in order. With AVX2 (chosen at run time through
+/// [`tflip_grid::lanes::dispatch`]) a group of four is one load of columns, one of values
+/// and one gather; the baseline build does the same IEEE operations in the same order, so
+/// both give the same bits, as do any thread counts (rows in fixed blocks). 64³ stencils of
+/// 7, 18.5 and 26 entries per row (`f64` compact product against this, min of 15 rounds):
+/// 0.83 → 0.66, 1.83 → 1.29 and 2.40 → 1.67 ms; `f32` values alone, or the four sums alone,
+/// gained nothing: the row loop's loads, not the bytes, bounded it.
+#[derive(Clone, Debug)]
+pub struct CycleMatrix {
+    nrows: usize,
+    ncols: usize,
+    row_ptr: Vec<u32>,
+    col_idx: Vec<u32>,
+    vals: Vec<f32>,
+}
+
+impl CycleMatrix {
+    /// `None` when an index does not fit in 32 bits. Each entry is rounded to `f32`.
+    ///
+    /// Panics if `a` is not a valid CSR matrix (the product reads `x` unchecked on it).
+    pub fn new(a: &CsrMatrix) -> Option<CycleMatrix> {
+        if a.nnz() > u32::MAX as usize || a.ncols > u32::MAX as usize {
+            return None;
+        }
+        a.check("CycleMatrix");
+        let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
+        let narrow = |v: &[usize]| -> Vec<u32> {
+            if big {
+                v.par_iter().with_min_len(chunk).map(|&c| c as u32).collect()
+            } else {
+                v.iter().map(|&c| c as u32).collect()
+            }
+        };
+        let vals = if big {
+            a.vals.par_iter().with_min_len(chunk).map(|&v| v as f32).collect()
+        } else {
+            a.vals.iter().map(|&v| v as f32).collect()
+        };
+        Some(CycleMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr: narrow(&a.row_ptr), col_idx: narrow(&a.col_idx), vals })
+    }
+    pub fn nrows(&self) -> usize {
+        self.nrows
+    }
+    /// Row `i`'s sum `Σ_j a_ij x_j` in the order of the type's doc.
+    #[inline(always)]
+    fn row_sum(&self, i: usize, x: &[f32]) -> f64 {
+        let r = self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize;
+        let (c, v) = (&self.col_idx[r.clone()], &self.vals[r]);
+        // SAFETY (both reads of `x`): every column is below `ncols` (checked in `new`; the
+        // fields are private and never changed) and `x.len() == ncols` (asserted by the
+        // caller, `mul_update`).
+        let at = |j: u32| unsafe { *x.get_unchecked(j as usize) } as f64;
+        let (mut cc, mut vv) = (c.chunks_exact(4), v.chunks_exact(4));
+        let mut acc = [0.0f64; 4];
+        for (c4, v4) in (&mut cc).zip(&mut vv) {
+            for k in 0..4 {
+                acc[k] += v4[k] as f64 * at(c4[k]);
+            }
+        }
+        let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+        for (&j, &a) in cc.remainder().iter().zip(vv.remainder()) {
+            s += a as f64 * at(j);
+        }
+        s
+    }
+    /// `y_i ← f(i, y_i, (A x)_i)` (the row sums in `f64`, `f` rounds its result).
+    pub fn mul_update(&self, x: &[f32], y: &mut [f32], f: impl Fn(usize, f32, f64) -> f32 + Sync) {
+        assert_eq!(x.len(), self.ncols);
+        assert_eq!(y.len(), self.nrows);
+        let block = |blk: usize, yc: &mut [f32]| {
+            let base = blk * SPMV_ROWS;
+            let mut sums = [0.0f64; SPMV_ROWS];
+            let out = &mut sums[..yc.len()];
+            tflip_grid::lanes::dispatch(RowSums { m: self, x, first: base, out });
+            for (k, (yk, s)) in yc.iter_mut().zip(out.iter()).enumerate() {
+                *yk = f(base + k, *yk, *s);
+            }
+        };
+        if self.vals.len() <= PARALLEL_NNZ {
+            y.chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| block(blk, yc));
+        } else {
+            y.par_chunks_mut(SPMV_ROWS).enumerate().for_each(|(blk, yc)| block(blk, yc));
+        }
+    }
+}
+
+/// The sums of rows `first..first + out.len()` of a [`CycleMatrix`], as a lane kernel (so
+/// that [`tflip_grid::lanes::dispatch`] compiles the row loop for AVX2).
+struct RowSums<'a> {
+    m: &'a CycleMatrix,
+    x: &'a [f32],
+    first: usize,
+    out: &'a mut [f64],
+}
+
+impl tflip_grid::lanes::Kernel for RowSums<'_> {
+    #[inline(always)]
+    fn run(self) {
+        for (k, o) in self.out.iter_mut().enumerate() {
+            *o = self.m.row_sum(self.first + k, self.x);
+        }
+    }
+}
+
 /// `y_i ← f(i, y_i, row(i))` over fixed row blocks, in parallel when the matrix has enough
 /// entries to pay for waking the pool (elementwise per row: deterministic).
 fn update_rows(nnz: usize, y: &mut [f64], row: impl Fn(usize) -> f64 + Sync, f: impl Fn(usize, f64, f64) -> f64 + Sync) {
@@ -671,6 +780,49 @@ mod tests {
     }
 
     /// The fused update is the product followed by the elementwise function, bit for bit.
+    /// The cycle's product is the product of the `f32`-rounded entries and vector, summed in
+    /// its documented order: against that order spelled out per row in `f64` (bit for bit,
+    /// rows of 0 to 11 entries, so every remainder length occurs), and within f32 rounding
+    /// of the exact `f64` product; the AVX2 build where it runs gives the baseline's bits.
+    #[test]
+    fn the_cycle_product_sums_each_row_in_its_documented_order() {
+        let mut next = crate::xorshift(0x5eed);
+        let (nrows, ncols) = (60_000, 17_000);
+        let rows: Vec<Vec<(usize, f64)>> = (0..nrows)
+            .map(|_| {
+                let len = (next() % 12) as usize;
+                (0..len).map(|_| ((next() % ncols as u64) as usize, (next() % 2001) as f64 / 1000.0 - 1.0 + 1e-7)).collect()
+            })
+            .collect();
+        let a = CsrMatrix::from_rows(ncols, rows);
+        assert!(a.nnz() > PARALLEL_NNZ, "the test must take the parallel path");
+        let x: Vec<f32> = (0..ncols).map(|_| ((next() % 4001) as f64 / 1000.0 - 2.0) as f32 + 1e-4).collect();
+        let m = CycleMatrix::new(&a).unwrap();
+        let mut y = vec![0.5f32; nrows];
+        m.mul_update(&x, &mut y, |i, y, s| (y as f64 + s + i as f64) as f32);
+        // The row sums (f64) of the baseline build and of the one `dispatch` picks.
+        use tflip_grid::lanes::Kernel;
+        let mut base = vec![0.0f64; nrows];
+        RowSums { m: &m, x: &x, first: 0, out: &mut base }.run();
+        let mut auto = vec![0.0f64; nrows];
+        tflip_grid::lanes::dispatch(RowSums { m: &m, x: &x, first: 0, out: &mut auto });
+        let mut worst = 0.0f64;
+        for i in 0..nrows {
+            let (c, v) = a.row(i);
+            let t: Vec<f64> = c.iter().zip(v).map(|(&j, &v)| (v as f32) as f64 * x[j] as f64).collect();
+            let full = t.len() / 4 * 4;
+            let part = |k: usize| (k..full).step_by(4).fold(0.0, |s, q| s + t[q]);
+            let s = t[full..].iter().fold((part(0) + part(1)) + (part(2) + part(3)), |s, v| s + v);
+            assert_eq!(base[i].to_bits(), s.to_bits(), "row {i}");
+            assert_eq!(auto[i].to_bits(), s.to_bits(), "row {i}: the AVX2 build's sum");
+            assert_eq!(y[i].to_bits(), ((0.5 + s + i as f64) as f32).to_bits(), "row {i}");
+            let exact: f64 = c.iter().zip(v).map(|(&j, &v)| v * x[j] as f64).sum();
+            let scale: f64 = c.iter().zip(v).map(|(&j, &v)| (v * x[j] as f64).abs()).sum();
+            worst = worst.max((s - exact).abs() / scale.max(1e-300));
+        }
+        assert!(worst < 1e-6, "f32 entries moved a row sum by {worst:e} of its scale");
+    }
+
     #[test]
     fn mul_update_is_the_product_then_the_update() {
         let a = random_matrix(40_000, 39_000, 9, 0x1234_5678_9abc_def1);

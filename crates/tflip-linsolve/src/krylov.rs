@@ -57,7 +57,7 @@ impl Bicgstab {
         let mut m = match self.precond {
             BicgstabPreconditioner::Ilu0 => Prec::Ilu0(Ilu0::new(a)?),
             BicgstabPreconditioner::Milu0 => Prec::Ilu0(Ilu0::modified(a)?),
-            BicgstabPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
+            BicgstabPreconditioner::Amg => Prec::Amg(Box::new(Amg::new(a)?)),
         };
         let tol = self.params.rel_tol;
         // The iterations' products through 32-bit indices (the same bits, fewer bytes); an
@@ -164,7 +164,7 @@ enum Prec {
     Ic0(Ic0),
     Ilu0(Ilu0),
     Jacobi(Vec<f64>),
-    Amg(Amg),
+    Amg(Box<Amg>),
 }
 
 impl Prec {
@@ -226,7 +226,7 @@ impl Pcg {
         let mut prec = match self.precond {
             PcgPreconditioner::Ic0 => Prec::Ic0(Ic0::new(a)?),
             PcgPreconditioner::Milu0 => Prec::Ilu0(Ilu0::modified(a)?),
-            PcgPreconditioner::Amg => Prec::Amg(Amg::new(a)?),
+            PcgPreconditioner::Amg => Prec::Amg(Box::new(Amg::new(a)?)),
             PcgPreconditioner::Jacobi => {
                 let d = a.diagonal();
                 if let Some(i) = d.iter().position(|v| !(*v > 0.0)) {
