@@ -36,7 +36,7 @@
 //! symmetric operator (usable in PCG).
 //!
 //! The cycle runs in `f32` (the setup in `f64`): each level's matrices are kept as
-//! `CycleMatrix` (`csr.rs`) copies (`f32` values, rows summed in `f64` as four interleaved partial
+//! `csr::CycleMatrix` copies (`f32` values, rows summed in `f64` as four interleaved partial
 //! sums, so that with AVX2 they vectorize), its vectors and inverse diagonal are `f32`, and
 //! every update is computed in `f64` and rounded once; the coarsest LU solves in `f64`. A
 //! preconditioner only has to be a fixed operator close to `A⁻¹`, and the Krylov iteration
@@ -75,7 +75,7 @@ const CHEBYSHEV_DEGREE: usize = 2;
 
 struct Level {
     /// The level's matrix, its prolongator from the next coarser level and its transpose,
-    /// kept only for the cycle's products, in `f32` (`CycleMatrix` (`csr.rs`)).
+    /// kept only for the cycle's products, in `f32` (`csr::CycleMatrix`).
     a: CycleMatrix,
     inv_diag: Vec<f32>,
     /// Chebyshev interval `[lo, hi]` for the spectrum of `D⁻¹A`.
