@@ -51,23 +51,8 @@ impl SpmvMatrix {
     /// decreasing; every column below `ncols`): the product reads `x` and the entries
     /// unchecked on that guarantee.
     pub fn new(a: &CsrMatrix) -> Option<SpmvMatrix> {
-        if a.nnz() > u32::MAX as usize || a.ncols > u32::MAX as usize {
-            return None;
-        }
-        a.check("SpmvMatrix");
-        // The copies in parallel for a large matrix (a Krylov solve and an AMG's finest level
-        // each copy it once per solve; on the rotated 64³ system the level's copies and
-        // Gershgorin bound were 15 % of the finest level's setup); plain copies, so the same
-        // values either way.
-        let (ncols, big) = (a.ncols, a.nnz() > PARALLEL_NNZ);
-        let chunk = crate::kernels::CHUNK;
-        let narrow = |v: &[usize]| -> Vec<u32> {
-            if big {
-                v.par_iter().with_min_len(chunk).map(|&c| c as u32).collect()
-            } else {
-                v.iter().map(|&c| c as u32).collect()
-            }
-        };
+        let (row_ptr, col_idx) = narrow_indices(a, "SpmvMatrix")?;
+        let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
         let vals = if big {
             let mut v = Vec::with_capacity(a.nnz());
             v.par_extend(a.vals.par_iter().with_min_len(chunk).copied());
@@ -75,7 +60,7 @@ impl SpmvMatrix {
         } else {
             a.vals.clone()
         };
-        Some(SpmvMatrix { nrows: a.nrows, ncols, row_ptr: narrow(&a.row_ptr), col_idx: narrow(&a.col_idx), vals })
+        Some(SpmvMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals })
     }
     /// `y_i ← f(i, y_i, (A x)_i)`, each row summed in [`CsrMatrix::mul_vec`]'s order: the fused
     /// update has the bits of the product followed by the elementwise `f`.
@@ -95,6 +80,28 @@ impl SpmvMatrix {
         };
         update_rows(self.vals.len(), y, row, f);
     }
+}
+
+/// `a`'s row starts and columns as `u32` (`None` when they do not fit), after checking that
+/// `a` is valid CSR (panics naming `who` if not): the compact copies read `x` and their
+/// entries unchecked on it. In parallel for a large matrix (a Krylov solve and an AMG's
+/// finest level each copy it once per solve; on the rotated 64³ system the level's copies
+/// and Gershgorin bound were 15 % of the finest level's setup); plain copies, so the same
+/// values either way.
+fn narrow_indices(a: &CsrMatrix, who: &str) -> Option<(Vec<u32>, Vec<u32>)> {
+    if a.nnz() > u32::MAX as usize || a.ncols > u32::MAX as usize {
+        return None;
+    }
+    a.check(who);
+    let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
+    let narrow = |v: &[usize]| -> Vec<u32> {
+        if big {
+            v.par_iter().with_min_len(chunk).map(|&c| c as u32).collect()
+        } else {
+            v.iter().map(|&c| c as u32).collect()
+        }
+    };
+    Some((narrow(&a.row_ptr), narrow(&a.col_idx)))
 }
 
 /// The AMG cycle's copy of a matrix: `f32` values and `u32` indices, 8 bytes per entry.
@@ -123,24 +130,14 @@ impl CycleMatrix {
     ///
     /// Panics if `a` is not a valid CSR matrix (the product reads `x` unchecked on it).
     pub fn new(a: &CsrMatrix) -> Option<CycleMatrix> {
-        if a.nnz() > u32::MAX as usize || a.ncols > u32::MAX as usize {
-            return None;
-        }
-        a.check("CycleMatrix");
+        let (row_ptr, col_idx) = narrow_indices(a, "CycleMatrix")?;
         let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
-        let narrow = |v: &[usize]| -> Vec<u32> {
-            if big {
-                v.par_iter().with_min_len(chunk).map(|&c| c as u32).collect()
-            } else {
-                v.iter().map(|&c| c as u32).collect()
-            }
-        };
         let vals = if big {
             a.vals.par_iter().with_min_len(chunk).map(|&v| v as f32).collect()
         } else {
             a.vals.iter().map(|&v| v as f32).collect()
         };
-        Some(CycleMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr: narrow(&a.row_ptr), col_idx: narrow(&a.col_idx), vals })
+        Some(CycleMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals })
     }
     pub fn nrows(&self) -> usize {
         self.nrows
