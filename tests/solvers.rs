@@ -212,6 +212,29 @@ fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
     assert_eq!(run(1), run(2));
 }
 
+/// The AMG cycle runs in `f32`, whose range (1e-38 … 3e38) is far narrower than `f64`'s: a
+/// right-hand side scaled by 2^-133 (1e-40) or 2^130 (1e39) must still be solved, in the same iterations and
+/// with the same bits scaled (the cycle is linear, and a power-of-two scaling is exact).
+#[test]
+fn amg_solves_a_system_at_any_scale() {
+    let dims = GridDims::new([14, 14, 14], 1.0);
+    let isotropic = system(Method::Isotropic, &TensorField::identity(dims), dims);
+    let params = SolverParams { rel_tol: 1e-10, max_iters: 200 };
+    for (a, k) in [(random_face_edge_system(16, 3), SolverKind::BicgstabAmg), (isotropic, SolverKind::PcgAmg)] {
+        assert!(tflip::linsolve::Amg::new(&a).unwrap().sizes().len() >= 2, "{}: the cycle must have a level", k.name());
+        let b = rhs(a.nrows, 5);
+        let mut x = vec![0.0; a.nrows];
+        let base = k.build(params).solve(&a, &b, &mut x).unwrap_or_else(|e| panic!("{}: {e}", k.name()));
+        for scale in [2f64.powi(-133), 2f64.powi(130)] {
+            let bs: Vec<f64> = b.iter().map(|v| v * scale).collect();
+            let mut xs = vec![0.0; a.nrows];
+            let info = k.build(params).solve(&a, &bs, &mut xs).unwrap_or_else(|e| panic!("{} at scale {scale:e}: {e}", k.name()));
+            assert_eq!(info.iterations, base.iterations, "{} at scale {scale:e}", k.name());
+            assert!(xs.iter().zip(&x).all(|(p, q)| *p == q * scale), "{} at scale {scale:e}: not the scaled solution", k.name());
+        }
+    }
+}
+
 /// The Krylov solvers around an AMG multiply by its finest level's compact copy of the
 /// matrix instead of making their own: that copy's product is the matrix's, bit for bit.
 #[test]

@@ -536,10 +536,27 @@ impl Amg {
             self.coarse.lu.solve(r, z);
             return;
         }
-        convert(r, &mut self.b32, |v| v as f32);
+        // `f32` spans 1e-38 … 3e38 where `f64` spans 1e-308 … 1e308: `r` enters the cycle
+        // scaled by a power of two that brings its largest entry to [0.5, 2), and the result
+        // leaves it scaled back. The cycle is linear and a power-of-two scaling is exact, so
+        // this changes no bit where `r` already fits, and lets any `r` fit
+        // (`tests/solvers.rs::amg_solves_a_system_at_any_scale`).
+        let (up, down) = power_of_two_scale(crate::kernels::max_abs(r));
+        convert(r, &mut self.b32, |v| (v * up) as f32);
         cycle(&self.levels, &mut self.coarse, &mut self.work, &self.b32, &mut self.x32);
-        convert(&self.x32, z, |v| v as f64);
+        convert(&self.x32, z, |v| v as f64 * down);
     }
+}
+
+/// `(2^k, 2^−k)` with `2^k m` in `[0.5, 2)` for a finite positive `m` (k clamped to ±1000, so
+/// both stay normal `f64` numbers); `(1, 1)` for 0 or a non-finite `m` (nothing to scale,
+/// or a NaN/∞ the Krylov iteration reports).
+fn power_of_two_scale(m: f64) -> (f64, f64) {
+    if !(m > 0.0 && m.is_finite()) {
+        return (1.0, 1.0);
+    }
+    let k = (-m.log2().floor()).clamp(-1000.0, 1000.0) as i32;
+    (2f64.powi(k), 2f64.powi(-k))
 }
 
 /// A level's matrix for the cycle, refused past 32-bit indices (over 4·10⁹ entries).

@@ -53,6 +53,16 @@ pub fn norm2(x: &[f64]) -> f64 {
     dot(x, x).sqrt()
 }
 
+/// `max_i |x_i|` (0 for an empty `x`; NaN entries are passed over). A maximum is exact in
+/// any order, so the parallel reduction gives the serial one's value.
+pub fn max_abs(x: &[f64]) -> f64 {
+    let m = |c: &[f64]| c.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if x.len() <= SERIAL_MAX {
+        return m(x);
+    }
+    x.par_chunks(CHUNK).map(m).reduce(|| 0.0, f64::max)
+}
+
 /// `y ← y + a x`.
 pub fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     if y.len() <= SERIAL_MAX {
