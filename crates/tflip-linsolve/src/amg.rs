@@ -42,7 +42,7 @@
 //! preconditioner only has to be a fixed operator close to `A⁻¹`, and the Krylov iteration
 //! around it (in `f64`, with the `f64` matrix) still reaches 1e-10: on the exported 64³
 //! systems with the same iterations (18 / 17 / 19 with PCG) and the same printed residuals
-//! as the `f64` cycle. The ILU preconditioners store their factors in `f32` the same way.
+//! as the `f64` cycle. ILU(0) and MILU(0) already store their off-diagonal factors in `f32`.
 //! What it gains (64³, `bench-system --repeat`, alternated with the `f64` cycle): the sum
 //! of the cycles' times in one PCG solve, isotropic 160–222 → 124–151 ms, rotated face + edge
 //! 337–416 → 225–310 ms.
