@@ -115,7 +115,8 @@ fn narrow_indices(a: &CsrMatrix, who: &str) -> Option<(Vec<u32>, Vec<u32>)> {
 /// both give the same bits, as do any thread counts (rows in fixed blocks). 64³ stencils of
 /// 7, 18.5 and 26 entries per row (`f64` compact product against this, min of 15 rounds):
 /// 0.83 → 0.66, 1.83 → 1.29 and 2.40 → 1.67 ms; `f32` values alone, or the four sums alone,
-/// gained nothing: the row loop's loads, not the bytes, bounded it.
+/// gained nothing (presumably the row loop's three loads per entry bounded it, not the
+/// bytes nor the chain of additions; not verified beyond these timings).
 #[derive(Clone, Debug)]
 pub struct CycleMatrix {
     nrows: usize,
