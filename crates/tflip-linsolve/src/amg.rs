@@ -106,7 +106,7 @@ impl DenseLu {
                 lu[i * n + j] = *x;
             }
         }
-        let scale = lu.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = crate::kernels::max_abs(&lu);
         let mut piv = vec![0; n];
         for k in 0..n {
             let p = (k..n).max_by(|&x, &y| lu[x * n + k].abs().total_cmp(&lu[y * n + k].abs())).unwrap();
@@ -178,9 +178,9 @@ struct Coarsest {
 
 impl Coarsest {
     fn solve(&mut self, b: &[f32], x: &mut [f32]) {
-        self.b.iter_mut().zip(b).for_each(|(d, s)| *d = *s as f64);
+        convert(b, &mut self.b, |v| v as f64);
         self.lu.solve(&self.b, &mut self.x);
-        x.iter_mut().zip(&self.x).for_each(|(d, s)| *d = *s as f32);
+        convert(&self.x, x, |v| v as f32);
     }
 }
 

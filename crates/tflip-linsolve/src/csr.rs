@@ -52,14 +52,7 @@ impl SpmvMatrix {
     /// unchecked on that guarantee.
     pub fn new(a: &CsrMatrix) -> Option<SpmvMatrix> {
         let (row_ptr, col_idx) = narrow_indices(a, "SpmvMatrix")?;
-        let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
-        let vals = if big {
-            let mut v = Vec::with_capacity(a.nnz());
-            v.par_extend(a.vals.par_iter().with_min_len(chunk).copied());
-            v
-        } else {
-            a.vals.clone()
-        };
+        let vals = map_entries(&a.vals, a.nnz() > PARALLEL_NNZ, |&v| v);
         Some(SpmvMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals })
     }
     /// `y_i ← f(i, y_i, (A x)_i)`, each row summed in [`CsrMatrix::mul_vec`]'s order: the fused
@@ -93,15 +86,18 @@ fn narrow_indices(a: &CsrMatrix, who: &str) -> Option<(Vec<u32>, Vec<u32>)> {
         return None;
     }
     a.check(who);
-    let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
-    let narrow = |v: &[usize]| -> Vec<u32> {
-        if big {
-            v.par_iter().with_min_len(chunk).map(|&c| c as u32).collect()
-        } else {
-            v.iter().map(|&c| c as u32).collect()
-        }
-    };
-    Some((narrow(&a.row_ptr), narrow(&a.col_idx)))
+    let big = a.nnz() > PARALLEL_NNZ;
+    Some((map_entries(&a.row_ptr, big, |&c| c as u32), map_entries(&a.col_idx, big, |&c| c as u32)))
+}
+
+/// `v` mapped entry by entry into a new vector, in parallel chunks when `parallel` (an
+/// elementwise map: the same values either way).
+fn map_entries<A: Sync, B: Send>(v: &[A], parallel: bool, f: impl Fn(&A) -> B + Sync + Send) -> Vec<B> {
+    if parallel {
+        v.par_iter().with_min_len(crate::kernels::CHUNK).map(f).collect()
+    } else {
+        v.iter().map(f).collect()
+    }
 }
 
 /// The AMG cycle's copy of a matrix: `f32` values and `u32` indices, 8 bytes per entry.
@@ -132,12 +128,7 @@ impl CycleMatrix {
     /// Panics if `a` is not a valid CSR matrix (the product reads `x` unchecked on it).
     pub fn new(a: &CsrMatrix) -> Option<CycleMatrix> {
         let (row_ptr, col_idx) = narrow_indices(a, "CycleMatrix")?;
-        let (big, chunk) = (a.nnz() > PARALLEL_NNZ, crate::kernels::CHUNK);
-        let vals = if big {
-            a.vals.par_iter().with_min_len(chunk).map(|&v| v as f32).collect()
-        } else {
-            a.vals.iter().map(|&v| v as f32).collect()
-        };
+        let vals = map_entries(&a.vals, a.nnz() > PARALLEL_NNZ, |&v| v as f32);
         Some(CycleMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals })
     }
     pub fn nrows(&self) -> usize {
@@ -548,7 +539,7 @@ impl CsrMatrix {
 
     /// `max |a_ij − a_ji| / max |a_ij|` (0 for a symmetric matrix, including the pattern).
     pub fn asymmetry(&self) -> f64 {
-        let scale = self.vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = crate::kernels::max_abs(&self.vals);
         if scale == 0.0 {
             return 0.0;
         }
