@@ -267,6 +267,20 @@ pub fn floor_i64(s: f64) -> i64 {
     t.saturating_sub(((t as f64) > s) as i64)
 }
 
+/// [`floor_i64`] of each lane in 32 bits, and the fraction `s − ⌊s⌋`: for `|s| < 2^30`
+/// (the lane path's [`LANE_COORD_MAX`]), where the truncation fits and is exact. Written as
+/// one pattern per lane (truncate, compare, subtract) so that it compiles to vector
+/// instructions.
+#[inline(always)]
+fn floor_lanes(s: [f64; LANES]) -> ([i32; LANES], [f64; LANES]) {
+    let i: [i32; LANES] = std::array::from_fn(|l| {
+        // SAFETY: |s| < 2^30 and not NaN (the caller's check): the truncation fits.
+        let t: i32 = unsafe { s[l].to_int_unchecked() };
+        t - ((t as f64) > s[l]) as i32
+    });
+    (i, std::array::from_fn(|l| s[l] - i[l] as f64))
+}
+
 /// Trilinear weights of one point on every lattice of a grid (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointStencil {
@@ -657,24 +671,23 @@ impl StencilGrid {
             }
         } else {
             for (d, &s0) in s.iter().enumerate() {
-                // `floor_i64` in 32 bits (exact below LANE_COORD_MAX).
-                let i0: [i32; LANES] = std::array::from_fn(|l| {
-                    // SAFETY: |s0| < 2^30 and not NaN (checked above): the truncation fits.
-                    let t: i32 = unsafe { s0[l].to_int_unchecked() };
-                    t - ((t as f64) > s0[l]) as i32
-                });
-                let f0: [f64; LANES] = std::array::from_fn(|l| s0[l] - i0[l] as f64);
+                // The half-offset lattice's coordinate `s0 − ½` is exact (`Self::at`), and its
+                // floor is `i0` or `i0 − 1` by the fraction, as `Self::at` takes it: both
+                // floors in the one lane form below.
                 let s1: [f64; LANES] = std::array::from_fn(|l| s0[l] - 0.5);
-                let i1: [i32; LANES] = std::array::from_fn(|l| if f0[l] >= 0.5 { i0[l] } else { i0[l] - 1 });
-                let f1: [f64; LANES] = std::array::from_fn(|l| s1[l] - i1[l] as f64);
-                let n = self.n[d] as i32;
-                let inside = (0..LANES).all(|l| i0[l] >= 0 && i0[l] < n && i1[l] >= 0 && i1[l] < n - 1);
+                let (i0, f0) = floor_lanes(s0);
+                let (i1, f1) = floor_lanes(s1);
+                let n = self.n[d] as f64;
+                // `0 ≤ ⌊s⌋ < m` ⟺ `0 ≤ s < m` for an integer `m`: the interior test on the
+                // coordinates, four compares a lane and no branch until the last.
+                let inside = (0..LANES).fold(true, |all, l| all & (s0[l] >= 0.0) & (s0[l] < n) & (s1[l] >= 0.0) & (s1[l] < n - 1.0));
                 if !inside {
                     st.interior = false;
+                    let n = self.n[d] as i64;
                     // Near a wall: `AxisWeights::of`'s general rule, point by point.
                     for l in 0..LANES {
-                        st.set(d, 0, l, &AxisWeights::of(s0[l], i0[l] as i64, n as i64));
-                        st.set(d, 1, l, &AxisWeights::of(s1[l], i1[l] as i64, n as i64 - 1));
+                        st.set(d, 0, l, &AxisWeights::of(s0[l], i0[l] as i64, n));
+                        st.set(d, 1, l, &AxisWeights::of(s1[l], i1[l] as i64, n - 1));
                     }
                     continue;
                 }
