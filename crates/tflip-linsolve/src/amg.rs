@@ -23,7 +23,9 @@
 //! 3. tentative prolongator `T` (1 on a point's aggregate), smoothed by one damped Jacobi
 //!    step with the filtered matrix (strong couplings kept, weak ones lumped into the
 //!    diagonal): `P = (I − ω D_F⁻¹ A_F) T`, `ω = 4/(3 ρ̂)`, `ρ̂` a power-iteration
-//!    estimate of `ρ(D_F⁻¹ A_F)` (10 steps from a fixed start vector). Filtering keeps `P` on the
+//!    estimate of `ρ(D_F⁻¹ A_F)` (10 steps from a fixed start vector, in `f32` through the
+//!    cycle's copy of `A_F`: rotated face + edge 64³ setup 0.294–0.339 → 0.262–0.303 s, the
+//!    same iterations and printed residuals on the three 64³ systems). Filtering keeps `P` on the
 //!    strong graph and the coarse operators sparse (complexity ≈ 1.4 instead of ≈ 3); with
 //!    no weak coupling (the 7-point isotropic matrix) it is the matrix itself, not a copy;
 //! 4. Galerkin coarse operator `A_c = Pᵀ A P`;
@@ -35,7 +37,7 @@
 //! same before and after the coarse correction, so for a symmetric matrix the cycle is a
 //! symmetric operator (usable in PCG).
 //!
-//! The cycle runs in `f32` (the setup in `f64`): each level's matrices are kept as
+//! The cycle runs in `f32` (the setup in `f64`, but for the power iteration above): each level's matrices are kept as
 //! `csr::CycleMatrix` copies (`f32` values, rows summed in `f64` as four interleaved partial
 //! sums, so that with AVX2 they vectorize), its vectors and inverse diagonal are `f32`, and
 //! every update is computed in `f64` and rounded once; the coarsest LU solves in `f64`. A
@@ -394,20 +396,22 @@ fn aggregate(s: &CsrMatrix) -> (Vec<usize>, usize) {
     (agg, next)
 }
 
-/// Power-iteration estimate of `ρ(D⁻¹A)` from a fixed start vector.
-fn spectral_radius(a: &Operator, inv_diag: &[f64]) -> f64 {
+/// Power-iteration estimate of `ρ(D⁻¹A)` from a fixed start vector, through the level's
+/// `f32` copy (the cycle's, [`CycleMatrix`]): an estimate for `ω` needs no more digits, and
+/// its products cost what the cycle's do.
+fn spectral_radius(a: &CycleMatrix, inv_diag: &[f64]) -> f64 {
     let n = a.nrows();
-    let mut v: Vec<f64> = (0..n).map(|i| 1.0 + ((i as u64).wrapping_mul(2654435761) % 1000) as f64 / 1000.0).collect();
-    let mut w = vec![0.0; n];
+    let mut v: Vec<f32> = (0..n).map(|i| (1.0 + ((i as u64).wrapping_mul(2654435761) % 1000) as f64 / 1000.0) as f32).collect();
+    let mut w = vec![0.0f32; n];
     let mut rho = 0.0;
     for _ in 0..POWER_ITERATIONS {
         let nv = crate::norm2(&v);
         if nv == 0.0 {
             break;
         }
-        crate::kernels::map_in_place(&mut v, |x| x / nv);
+        crate::kernels::map_in_place(&mut v, |x| (x as f64 / nv) as f32);
         // (A v)_i d_i, the product and the scaling in one pass.
-        a.mul_update(&v, &mut w, |i, _, s| s * inv_diag[i]);
+        a.mul_update(&v, &mut w, |i, _, s| (s * inv_diag[i]) as f32);
         rho = crate::norm2(&w);
         std::mem::swap(&mut v, &mut w);
     }
@@ -456,14 +460,14 @@ impl Amg {
             // weak ones lumped into the diagonal (Vaněk, Mandel & Brezina 1996), so P only
             // spreads along strong connections and the coarse operators stay sparse.
             let filtered = filter(&cur, &strong);
-            // The level's `f64` compact copy, for the power iteration when the filtered
-            // matrix is the level's own, and on the finest level for the Krylov iteration.
-            let a_op = (levels.is_empty() || matches!(filtered, Cow::Borrowed(_))).then(|| Operator::owned(Cow::Borrowed(&*cur)));
+            // The level's `f32` copy for the cycle, made here for the power iteration when the
+            // filtered matrix is the level's own.
+            let a_cycle = cycle_matrix(&cur)?;
             let (inv_diag_f, rho) = match &filtered {
-                Cow::Borrowed(_) => (Cow::Borrowed(&inv_diag[..]), spectral_radius(a_op.as_ref().expect("made for this case"), &inv_diag)),
+                Cow::Borrowed(_) => (Cow::Borrowed(&inv_diag[..]), spectral_radius(&a_cycle, &inv_diag)),
                 Cow::Owned(f) => {
                     let inv = inverse_diagonal(f)?;
-                    let rho = spectral_radius(&Operator::new(f), &inv);
+                    let rho = spectral_radius(&cycle_matrix(f)?, &inv);
                     (Cow::Owned(inv), rho)
                 }
             };
@@ -482,10 +486,11 @@ impl Amg {
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
             let hi = gershgorin(&cur, &inv_diag);
             if levels.is_empty() {
-                fine = a_op;
+                // The finest level's `f64` compact copy, for the Krylov iteration.
+                fine = Some(Operator::owned(Cow::Borrowed(&*cur)));
             }
             levels.push(Level {
-                a: cycle_matrix(&cur)?,
+                a: a_cycle,
                 inv_diag: inv_diag.iter().map(|&v| v as f32).collect(),
                 lo: hi / 30.0,
                 hi,
@@ -688,6 +693,23 @@ mod tests {
     /// Laplacian, whose first coarse level's `A P` has fewer entries than its matrix). The
     /// cycle is in `f32`, so the two differ by its rounding (measured 1.5e-7 of the largest
     /// entry), not the `f64` cycle's 1e-12; a kept `A P` scaled by 0.999 moves it by 1.4e-4.
+    /// The power iteration against the analytic spectral radius of `D⁻¹A` for the 7-point
+    /// Dirichlet Laplacian on m³ points, `1 + cos(π / (m + 1))`: `D⁻¹A = A / 6` is symmetric,
+    /// so `‖D⁻¹A v‖ ≤ ρ ‖v‖` and the estimate can only fall short of it (here by the start
+    /// vector's slow convergence: ten steps from the fixed start reach 1.646 of 1.901 at
+    /// m = 6 and 1.642 of 1.997 at m = 40), never exceed it beyond the `f32` rounding.
+    #[test]
+    fn the_power_iteration_estimates_the_laplacians_spectral_radius() {
+        for m in [6, 40] {
+            let a = poisson(m);
+            let inv = inverse_diagonal(&a).unwrap();
+            let est = spectral_radius(&CycleMatrix::new(&a).unwrap(), &inv);
+            let rho = 1.0 + (std::f64::consts::PI / (m + 1) as f64).cos();
+            assert!(est <= rho * (1.0 + 1e-6), "m = {m}: the estimate {est} exceeds ρ = {rho}");
+            assert!(est >= 0.8 * rho, "m = {m}: the estimate {est} is far below ρ = {rho}");
+        }
+    }
+
     #[test]
     fn the_cycle_through_a_p_is_the_cycle_through_a() {
         let a = poisson(24);

@@ -15,12 +15,13 @@ fn sum_in_order(v: impl Iterator<Item = f64>) -> f64 {
     v.fold(-0.0, |s, x| s + x)
 }
 
-fn chunk_dot(a: &[f64], b: &[f64]) -> f64 {
-    sum_in_order(a.iter().zip(b).map(|(p, q)| p * q))
+fn chunk_dot<T: Copy + Into<f64>>(a: &[T], b: &[T]) -> f64 {
+    sum_in_order(a.iter().zip(b).map(|(p, q)| (*p).into() * (*q).into()))
 }
 
-/// `Σ x_i y_i`, summed per fixed chunk (in parallel for long vectors) and then in chunk order.
-pub fn dot(x: &[f64], y: &[f64]) -> f64 {
+/// `Σ x_i y_i`, summed per fixed chunk (in parallel for long vectors) and then in chunk order,
+/// in `f64` (an `f32` entry is widened first, exactly).
+pub fn dot<T: Copy + Into<f64> + Sync>(x: &[T], y: &[T]) -> f64 {
     debug_assert_eq!(x.len(), y.len());
     if x.len() <= SERIAL_MAX {
         return sum_in_order(x.chunks(CHUNK).zip(y.chunks(CHUNK)).map(|(a, b)| chunk_dot(a, b)));
@@ -49,7 +50,7 @@ pub fn dot2(x: &[f64], a: &[f64], b: &[f64]) -> (f64, f64) {
     sum2_in_order(partial.into_iter())
 }
 
-pub fn norm2(x: &[f64]) -> f64 {
+pub fn norm2<T: Copy + Into<f64> + Sync>(x: &[T]) -> f64 {
     dot(x, x).sqrt()
 }
 
@@ -77,7 +78,7 @@ pub fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 }
 
 /// `x_i ← f(x_i)` elementwise, in parallel for long vectors (elementwise: deterministic).
-pub fn map_in_place(x: &mut [f64], f: impl Fn(f64) -> f64 + Sync) {
+pub fn map_in_place<T: Copy + Send>(x: &mut [T], f: impl Fn(T) -> T + Sync) {
     if x.len() <= SERIAL_MAX {
         x.iter_mut().for_each(|v| *v = f(*v));
         return;
