@@ -37,14 +37,15 @@
 //! same before and after the coarse correction, so for a symmetric matrix the cycle is a
 //! symmetric operator (usable in PCG).
 //!
-//! The cycle runs in `f32` (the setup in `f64`, but for the power iteration above): each level's matrices are kept as
-//! `csr::CycleMatrix` copies (`f32` values, rows summed in `f64` as four interleaved partial
-//! sums, so that with AVX2 they vectorize), its vectors and inverse diagonal are `f32`, and
-//! every update is computed in `f64` and rounded once; the coarsest LU solves in `f64`. A
-//! preconditioner only has to be a fixed operator close to `A⁻¹`, and the Krylov iteration
-//! around it (in `f64`, with the `f64` matrix) still reaches 1e-10: on the exported 64³
-//! systems with the same iterations (18 / 17 / 19 with PCG) and the same printed residuals
-//! as the `f64` cycle. ILU(0) and MILU(0) already store their off-diagonal factors in `f32`.
+//! The cycle runs in `f32` (the setup in `f64`, but for the power iteration above): each
+//! level's matrices are kept as `csr::CycleMatrix` copies (`f32` values, rows summed in
+//! `f64` as four interleaved partial sums, so that with AVX2 they vectorize), its vectors
+//! and inverse diagonal are `f32`, and every update is computed in `f64` and rounded once;
+//! the coarsest LU solves in `f64`. A preconditioner only has to be a fixed operator close
+//! to `A⁻¹`, and the Krylov iteration around it (in `f64`, with the `f64` matrix) still
+//! reaches 1e-10: on the exported 64³ systems with the same iterations (18 / 17 / 19 with
+//! PCG) and the same printed residuals as the `f64` cycle. ILU(0) and MILU(0) already store
+//! their off-diagonal factors in `f32`.
 //! What it gains (64³, `bench-system --repeat`, alternated with the `f64` cycle): the sum
 //! of the cycles' times in one PCG solve, isotropic 160–222 → 124–151 ms, rotated face + edge
 //! 337–416 → 225–310 ms.
@@ -688,11 +689,6 @@ mod tests {
         }
     }
 
-    /// The residual after the coarse correction taken through the kept `A P` is the one
-    /// through `A` to round-off: the cycle is the same operator either way (on a 24³
-    /// Laplacian, whose first coarse level's `A P` has fewer entries than its matrix). The
-    /// cycle is in `f32`, so the two differ by its rounding (measured 1.5e-7 of the largest
-    /// entry), not the `f64` cycle's 1e-12; a kept `A P` scaled by 0.999 moves it by 1.4e-4.
     /// The power iteration against the analytic spectral radius of `D⁻¹A` for the 7-point
     /// Dirichlet Laplacian on m³ points, `1 + cos(π / (m + 1))`: `D⁻¹A = A / 6` is symmetric,
     /// so `‖D⁻¹A v‖ ≤ ρ ‖v‖` and the estimate can only fall short of it (here by the start
@@ -710,6 +706,11 @@ mod tests {
         }
     }
 
+    /// The residual after the coarse correction taken through the kept `A P` is the one
+    /// through `A` to round-off: the cycle is the same operator either way (on a 24³
+    /// Laplacian, whose first coarse level's `A P` has fewer entries than its matrix). The
+    /// cycle is in `f32`, so the two differ by its rounding (measured 1.5e-7 of the largest
+    /// entry), not the `f64` cycle's 1e-12; a kept `A P` scaled by 0.999 moves it by 1.4e-4.
     #[test]
     fn the_cycle_through_a_p_is_the_cycle_through_a() {
         let a = poisson(24);
