@@ -711,12 +711,17 @@ mod tests {
     /// threads.
     #[test]
     fn the_sparse_product_is_the_dense_one() {
-        for (n, m, l, per_row) in [(30, 20, 25, 3), (45_000, 3_000, 2_000, 4)] {
+        // The last: rows of the product touching every one of its 3 columns (the list of
+        // a row's columns full, with products still to add).
+        for (n, m, l, per_row) in [(30, 20, 25, 3), (45_000, 3_000, 2_000, 4), (200, 50, 3, 6)] {
             let a = random_matrix(n, m, per_row, 0x51_7cc1_b727_220a);
             let b = random_matrix(m, l, 2, 0x2545_f491_4f6c_dd1d);
             let c = a.product(&b);
             if n > 1000 {
                 assert!(c.nnz() > PARALLEL_NNZ);
+            }
+            if l == 3 {
+                assert!((0..n).any(|i| c.row(i).0.len() == l), "no row touches every column");
             }
             let mut row = vec![0.0; l];
             let mut hit = vec![false; l];
