@@ -213,8 +213,10 @@ fn amg_solves_give_the_same_bits_for_1_and_2_threads() {
 }
 
 /// The AMG cycle runs in `f32`, whose range (1e-38 … 3e38) is far narrower than `f64`'s: a
-/// right-hand side scaled by 2^-133 (1e-40) or 2^130 (1e39) must still be solved, in the same iterations and
-/// with the same bits scaled (the cycle is linear, and a power-of-two scaling is exact).
+/// right-hand side scaled by 2^-133 (1e-40) or 2^130 (1e39) must still be solved, in the same
+/// iterations and with the same bits scaled (the cycle is linear, and a power-of-two scaling
+/// is exact); so must the matrix scaled by 2^-140 or 2^140 (`A' = s A`: the solution `x / s`,
+/// bit for bit, the hierarchy being built from `A'` brought back to `A`'s range).
 #[test]
 fn amg_solves_a_system_at_any_scale() {
     let dims = GridDims::new([14, 14, 14], 1.0);
@@ -231,6 +233,13 @@ fn amg_solves_a_system_at_any_scale() {
             let info = k.build(params).solve(&a, &bs, &mut xs).unwrap_or_else(|e| panic!("{} at scale {scale:e}: {e}", k.name()));
             assert_eq!(info.iterations, base.iterations, "{} at scale {scale:e}", k.name());
             assert!(xs.iter().zip(&x).all(|(p, q)| *p == q * scale), "{} at scale {scale:e}: not the scaled solution", k.name());
+        }
+        for scale in [2f64.powi(-140), 2f64.powi(140)] {
+            let as_ = CsrMatrix { vals: a.vals.iter().map(|v| v * scale).collect(), ..a.clone() };
+            let mut xs = vec![0.0; a.nrows];
+            let info = k.build(params).solve(&as_, &b, &mut xs).unwrap_or_else(|e| panic!("{}, matrix at scale {scale:e}: {e}", k.name()));
+            assert_eq!(info.iterations, base.iterations, "{}, matrix at scale {scale:e}", k.name());
+            assert!(xs.iter().zip(&x).all(|(p, q)| *p == q / scale), "{}, matrix at scale {scale:e}: not the solution / scale", k.name());
         }
     }
 }

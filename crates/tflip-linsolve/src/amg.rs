@@ -170,6 +170,9 @@ pub struct Amg {
     /// The cycle's right-hand side and result on the finest level, in `f32`.
     b32: Vec<f32>,
     x32: Vec<f32>,
+    /// The hierarchy is built from `c A` (`c` a power of two, see [`Amg::new`]): a result
+    /// of it times `c` is one of `A`'s.
+    c: f64,
 }
 
 /// The coarsest level: its LU and the `f64` vectors its solve works in.
@@ -446,8 +449,19 @@ impl Amg {
     pub fn new(a: &CsrMatrix) -> Result<Amg, SolveError> {
         let mut levels = Vec::new();
         let mut fine = None;
-        // The finest level is read from `a` (its product keeps a compact copy), not cloned.
-        let mut cur = Cow::Borrowed(a);
+        // The cycle's copies are `f32`, which spans 1e-38 … 3e38: a matrix whose largest
+        // entry lies outside 2^±32 has its hierarchy built from `c A` instead, `c` the power
+        // of two that brings that entry to [0.5, 2), and `apply` multiplies its results by
+        // `c`. Every step of the setup and the cycle commutes with a power-of-two scaling
+        // (the strength, filter and Chebyshev bounds are ratios; rounding is exact under
+        // it), so wherever the unscaled computation stays in range this changes no bit; it
+        // keeps the entries in `f32`'s range
+        // (`tests/solvers.rs::amg_solves_a_system_at_any_scale`). Otherwise the finest level
+        // is read from `a` (its product keeps a compact copy), not cloned.
+        let m = crate::kernels::max_abs(&a.vals);
+        let c = if (2f64.powi(-32)..=2f64.powi(32)).contains(&m) { 1.0 } else { power_of_two_scale(m).0 };
+        let mut cur =
+            if c == 1.0 { Cow::Borrowed(a) } else { Cow::Owned(CsrMatrix { vals: a.vals.iter().map(|v| v * c).collect(), ..a.clone() }) };
         while cur.nrows > MAX_COARSE && levels.len() < MAX_LEVELS {
             let inv_diag = inverse_diagonal(&cur)?;
             let diag: Vec<f64> = inv_diag.iter().map(|v| 1.0 / v).collect();
@@ -488,7 +502,7 @@ impl Amg {
             let hi = gershgorin(&cur, &inv_diag);
             if levels.is_empty() {
                 // The finest level's `f64` compact copy, for the Krylov iteration.
-                fine = Some(Operator::owned(Cow::Borrowed(&*cur)));
+                fine = Some(Operator::owned(Cow::Borrowed(a)));
             }
             levels.push(Level {
                 a: a_cycle,
@@ -519,7 +533,7 @@ impl Amg {
             })
             .collect();
         let n32 = if levels.is_empty() { 0 } else { a.nrows };
-        Ok(Amg { levels, fine, coarse_a: cur.into_owned(), coarse, work, b32: vec![0.0; n32], x32: vec![0.0; n32] })
+        Ok(Amg { levels, fine, coarse_a: cur.into_owned(), coarse, work, b32: vec![0.0; n32], x32: vec![0.0; n32], c })
     }
 
     /// The product by the matrix the hierarchy was built from, through the finest level's
@@ -540,6 +554,9 @@ impl Amg {
     pub fn apply(&mut self, r: &[f64], z: &mut [f64]) {
         if self.levels.is_empty() {
             self.coarse.lu.solve(r, z);
+            if self.c != 1.0 {
+                crate::kernels::map_in_place(z, |v| v * self.c);
+            }
             return;
         }
         // `f32` spans 1e-38 … 3e38 where `f64` spans 1e-308 … 1e308: `r` enters the cycle
@@ -550,7 +567,8 @@ impl Amg {
         let (up, down) = power_of_two_scale(crate::kernels::max_abs(r));
         convert(r, &mut self.b32, |v| (v * up) as f32);
         cycle(&self.levels, &mut self.coarse, &mut self.work, &self.b32, &mut self.x32);
-        convert(&self.x32, z, |v| v as f64 * down);
+        // Times `down`, then `c` (the hierarchy's scale, 1 for most matrices): each exact.
+        convert(&self.x32, z, |v| v as f64 * down * self.c);
     }
 }
 
