@@ -773,7 +773,6 @@ mod tests {
         let _ = a.product(&b);
     }
 
-    /// The fused update is the product followed by the elementwise function, bit for bit.
     /// The cycle's product is the product of the `f32`-rounded entries and vector, summed in
     /// its documented order: against that order spelled out per row in `f64` (bit for bit,
     /// rows of 0 to 11 entries, so every remainder length occurs), and within f32 rounding
@@ -817,6 +816,7 @@ mod tests {
         assert!(worst < 1e-6, "f32 entries moved a row sum by {worst:e} of its scale");
     }
 
+    /// The fused update is the product followed by the elementwise function, bit for bit.
     #[test]
     fn mul_update_is_the_product_then_the_update() {
         let a = random_matrix(40_000, 39_000, 9, 0x1234_5678_9abc_def1);
