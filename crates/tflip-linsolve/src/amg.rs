@@ -448,7 +448,6 @@ impl Amg {
     /// Build the hierarchy of `a` (square, positive diagonal).
     pub fn new(a: &CsrMatrix) -> Result<Amg, SolveError> {
         let mut levels = Vec::new();
-        let mut fine = None;
         // The cycle's copies are `f32`, which spans 1e-38 … 3e38: a matrix whose largest
         // entry lies outside 2^±32 has its hierarchy built from `c A` instead, `c` the power
         // of two that brings that entry to [0.5, 2), and `apply` multiplies its results by
@@ -460,8 +459,12 @@ impl Amg {
         // is read from `a` (its product keeps a compact copy), not cloned.
         let m = crate::kernels::max_abs(&a.vals);
         let c = if (2f64.powi(-32)..=2f64.powi(32)).contains(&m) { 1.0 } else { power_of_two_scale(m).0 };
-        let mut cur =
-            if c == 1.0 { Cow::Borrowed(a) } else { Cow::Owned(CsrMatrix { vals: a.vals.iter().map(|v| v * c).collect(), ..a.clone() }) };
+        let mut cur = if c == 1.0 {
+            Cow::Borrowed(a)
+        } else {
+            let vals = a.vals.iter().map(|v| v * c).collect();
+            Cow::Owned(CsrMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr: a.row_ptr.clone(), col_idx: a.col_idx.clone(), vals })
+        };
         while cur.nrows > MAX_COARSE && levels.len() < MAX_LEVELS {
             let inv_diag = inverse_diagonal(&cur)?;
             let diag: Vec<f64> = inv_diag.iter().map(|v| 1.0 / v).collect();
@@ -500,10 +503,6 @@ impl Amg {
             // can fall short of it (and Chebyshev then amplifies what lies above), so the
             // upper end is the Gershgorin bound max_i Σ_j |a_ij| / a_ii ≥ ρ(D⁻¹A).
             let hi = gershgorin(&cur, &inv_diag);
-            if levels.is_empty() {
-                // The finest level's `f64` compact copy, for the Krylov iteration.
-                fine = Some(Operator::owned(Cow::Borrowed(a)));
-            }
             levels.push(Level {
                 a: a_cycle,
                 inv_diag: inv_diag.iter().map(|&v| v as f32).collect(),
@@ -532,6 +531,9 @@ impl Amg {
                 Work { res: vec![0.0; n], d: vec![0.0; n], bc: vec![0.0; nc], xc: vec![0.0; nc] }
             })
             .collect();
+        // With a level to cycle on: the `f64` compact copy of `a` for the Krylov iteration,
+        // and the cycle's finest vectors.
+        let fine = (!levels.is_empty()).then(|| Operator::owned(Cow::Borrowed(a)));
         let n32 = if levels.is_empty() { 0 } else { a.nrows };
         Ok(Amg { levels, fine, coarse_a: cur.into_owned(), coarse, work, b32: vec![0.0; n32], x32: vec![0.0; n32], c })
     }
