@@ -45,7 +45,12 @@ pub fn run(a: BenchArgs) -> Result<(), String> {
     if let Some(n) = a.sizes.iter().find(|&&n| n < 4) {
         return Err(format!("box size {n} too small (need ≥ 4)"));
     }
-    println!("# tflip bench-projection: {} rayon threads, tol {:e}", rayon::current_num_threads(), a.tol);
+    println!(
+        "# tflip bench-projection: {}, {} rayon threads, tol {:e}",
+        tflip_harness::machine::description(),
+        rayon::current_num_threads(),
+        a.tol
+    );
     println!(
         "| n | field | method | unknowns | nnz | asymmetry | assembly s | solver | solve s | iterations | rel. residual | final max|div| |"
     );

@@ -101,8 +101,9 @@ pub fn run(a: BenchStepArgs) -> Result<(), String> {
     let steps = a.steps as f64;
     let n = particle_steps / steps;
     println!(
-        "# tflip bench-step {}: grid {:?}, {:.0} particles (mean), method {}, {} rayon threads, lane kernels {}, {} steps after {} warm-up",
+        "# tflip bench-step {}: {}, grid {:?}, {:.0} particles (mean), method {}, {} rayon threads, lane kernels {}, {} steps after {} warm-up",
         scene.name,
+        tflip_harness::machine::description(),
         scene.grid.size,
         n,
         scene.projection.method,

@@ -87,7 +87,8 @@ pub fn read_vector(path: &Path) -> Result<Vec<f64>, String> {
 pub fn run(a: BenchSystemArgs) -> Result<(), String> {
     let repeat = a.repeat as usize;
     println!(
-        "# tflip bench-system: {} rayon threads, rtol {:e}, {}",
+        "# tflip bench-system: {}, {} rayon threads, rtol {:e}, {}",
+        tflip_harness::machine::description(),
         rayon::current_num_threads(),
         a.tol,
         if repeat == 1 { "one solve each".to_string() } else { format!("the fastest of {repeat} solves each") }
