@@ -21,10 +21,9 @@
 //! they write are accumulated and divided out (every other sample gets no contribution, so
 //! it is 0 as before). The even
 //! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
-//! sorted order. A block holding more than its share of a pass's particles (a flat fluid on
-//! the floor) is split by sample rows between threads: the part owning rows `y0..y1` walks
-//! the block's particles of cell rows `y0 − 1 ..= y1`, in sorted order, and writes only its
-//! own rows. Each sample therefore receives its contributions in an order fixed by the
+//! sorted order. Where that evens the threads' loads (`plan_parts`), a block is split by
+//! sample rows between threads: the part owning rows `y0..y1` walks the block's particles
+//! of cell rows `y0 − 1 ..= y1`, in sorted order, and writes only its own rows. Each sample therefore receives its contributions in an order fixed by the
 //! particle order alone — the same bits for any thread count, and no atomics
 //! (`tests/simulation.rs::p2g_is_the_one_particle_accumulation` restates that order). The
 //! particles of a task are taken [`LANES`] at a time: one [`LaneStencil`] gives the group's
@@ -72,6 +71,55 @@ fn split_planes<'a, T>(mut v: &'a mut [T], plane: usize, ranges: &[(usize, usize
         at = z1;
     }
     out
+}
+
+/// How many parts each of a P2G pass's `blocks` is split into on `threads` threads, given
+/// `loads(k, parts)`: the particles each part of block `k` walks when it is split into
+/// `parts` (a part walks its own rows and the cell row on either side, so a split costs
+/// particles; [`particles_to_grid`] may make fewer parts than asked where the rows run out).
+///
+/// From one part per block, the block holding the largest task is split into one more part
+/// as long as that shortens the pass's makespan: the largest load of a thread when the tasks
+/// are dealt largest first, each to the least loaded thread — how the pass's list hands them
+/// out (on threads of equal speed). One thread: no split. The parts change only which task
+/// writes which sample rows, never a sum's order, so the plan changes no bit. It replaced a
+/// rule that split a block into parts ∝ its share of the pass's particles (on 2 threads only
+/// a block with 3/8 of them or more), which left the dam's passes of three blocks whole, two
+/// on one thread; here one of them is split on most steps (dam P2G, 2 threads, minimum of
+/// 5–6 alternated `bench-step` rounds: 4.22 → 3.80, 3.12 → 2.61, 4.38 → 3.39 ms; the other
+/// face scenes unchanged).
+fn plan_parts(blocks: usize, threads: usize, loads: impl Fn(usize, usize) -> Vec<usize>) -> Vec<usize> {
+    let mut parts = vec![1; blocks];
+    if threads <= 1 {
+        return parts;
+    }
+    let mut per: Vec<Vec<usize>> = (0..blocks).map(|k| loads(k, 1)).collect();
+    let makespan = |per: &[Vec<usize>]| {
+        let mut tasks: Vec<usize> = per.iter().flatten().copied().collect();
+        tasks.sort_unstable_by(|a, b| b.cmp(a));
+        let mut thread = vec![0usize; threads];
+        for t in tasks {
+            *thread.iter_mut().min().expect("threads > 1") += t;
+        }
+        thread.into_iter().max().unwrap_or(0)
+    };
+    let mut best = makespan(&per);
+    // The block of the largest task (the first such block).
+    while let Some(k) = (0..blocks).rev().max_by_key(|&k| per[k].iter().max().copied().unwrap_or(0)) {
+        let trial = loads(k, parts[k] + 1);
+        if trial.len() <= per[k].len() {
+            break; // no row left to split at
+        }
+        let kept = std::mem::replace(&mut per[k], trial);
+        let m = makespan(&per);
+        if m >= best {
+            per[k] = kept;
+            break;
+        }
+        best = m;
+        parts[k] += 1;
+    }
+    parts
 }
 
 /// One job's accumulator planes for one block: per sample `W` sums (the weights, then the
@@ -278,28 +326,25 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                 slab.push(Slab { ptr: chunk.as_mut_ptr(), len: chunk.len() });
             }
         }
-        // Tasks: a block's sample rows in `parts` ranges, so that a block holding most of the
-        // pass's particles (a flat fluid on the floor fills one) shares the threads. A part
-        // owning sample rows `y0..y1` walks the block's particles in cell rows
-        // `y0 − 1 ..= y1` (a particle in cell row j touches sample rows j − 1 ..= j + 1 on
-        // every lattice), in sorted order, and writes only its own rows: every sample still
-        // receives its contributions from the block's particles in sorted order, so the
-        // bits do not depend on the parts.
-        let total: usize = ids.iter().map(|&b| block_particles(b).len()).sum();
-        let mut tasks: Vec<(usize, std::ops::Range<usize>, bool, usize)> = Vec::new();
-        for (k, &b) in ids.iter().enumerate() {
-            let count = block_particles(b).len();
-            // Parts: twice the threads × the block's share of the pass's particles, rounded
-            // (on 2 threads a block with 3/8 of them or more is split), and one on one
-            // thread. Each task is its own piece of work (see the list below): rayon's
-            // default halving had put the dam's two large blocks of a pass on one thread
-            // (5.5 ms on 2 threads against 7.7 on one).
-            let parts = if total == 0 || threads == 1 { 1 } else { ((4 * threads * count + total) / (2 * total)).clamp(1, ny) };
+        // Tasks: a block's sample rows in `parts` ranges, so that a pass's blocks share the
+        // threads evenly. A part owning sample rows `y0..y1` walks the block's particles in
+        // cell rows `y0 − 1 ..= y1` (a particle in cell row j touches sample rows j − 1 ..= j + 1
+        // on every lattice), in sorted order, and writes only its own rows: every sample still
+        // receives its contributions from the block's particles in sorted order, so the bits
+        // do not depend on the parts (`plan_parts` chooses how many).
+        // The particles of cell rows `rows.start − 1 ..= rows.end` of each of block `b`'s
+        // planes, in order (all of them for an unsplit block): what a task walks.
+        let task_ranges = |b: usize, rows: &std::ops::Range<usize>| -> Vec<std::ops::Range<usize>> {
+            let (c0, c1) = (rows.start.saturating_sub(1), rows.end.saturating_add(1).min(ny));
+            (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx)).collect()
+        };
+        // Block `b` in `parts` parts: their sample rows, bounded at equal shares of the
+        // block's particles (both planes together); one part is the whole block, unclipped.
+        let split = |b: usize, parts: usize| -> Vec<std::ops::Range<usize>> {
             if parts == 1 {
-                tasks.push((b, 0..usize::MAX, false, k));
-                continue;
+                return std::iter::once(0..usize::MAX).collect();
             }
-            // Row bounds at equal shares of the block's particles (both planes together).
+            let count = block_particles(b).len();
             let planes = 2 * b..(2 * b + 2).min(nz);
             let below = |y: usize| planes.clone().map(|z| bins.range(z * plane_cells, z * plane_cells + y * nx).len()).sum::<usize>();
             let mut bounds = vec![0];
@@ -310,17 +355,19 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
                     bounds.push(y);
                 }
             }
-            for (i, &y0) in bounds.iter().enumerate() {
-                let y1 = bounds.get(i + 1).copied().unwrap_or(usize::MAX);
-                tasks.push((b, y0..y1, true, k));
-            }
-        }
-        // The particles of cell rows `rows.start − 1 ..= rows.end` of each of block `b`'s
-        // planes, in order (all of them for an unsplit block): what a task walks.
-        let task_ranges = |b: usize, rows: &std::ops::Range<usize>| -> Vec<std::ops::Range<usize>> {
-            let (c0, c1) = (rows.start.saturating_sub(1), rows.end.saturating_add(1).min(ny));
-            (2 * b..(2 * b + 2).min(nz)).map(|z| bins.range(z * plane_cells + c0 * nx, z * plane_cells + c1 * nx)).collect()
+            (0..bounds.len()).map(|i| bounds[i]..bounds.get(i + 1).copied().unwrap_or(usize::MAX)).collect()
         };
+        let walked = |b: usize, rows: &std::ops::Range<usize>| task_ranges(b, rows).iter().map(|r| r.len()).sum::<usize>();
+        let parts = plan_parts(ids.len(), threads, |k, parts| split(ids[k], parts).iter().map(|rows| walked(ids[k], rows)).collect());
+        let tasks: Vec<(usize, std::ops::Range<usize>, bool, usize)> = ids
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &b)| {
+                let rows = split(b, parts[k]);
+                let clip = rows.len() > 1;
+                rows.into_iter().map(move |r| (b, r, clip, k))
+            })
+            .collect();
         // The tasks are taken largest first (by particle count) from one shared list by one
         // worker per thread, each taking the next when it is done (list scheduling; the
         // atomic is the list's integer cursor, no sum goes through it): the tasks write
@@ -530,4 +577,35 @@ impl Kernel for G2pChunk<'_, '_> {
 pub(crate) fn lane_group(g: &[[f64; 3]]) -> [Lanes; 3] {
     let last = g.len() - 1;
     [0, 1, 2].map(|d| Lanes::from_fn(|l| g[l.min(last)][d]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::plan_parts;
+
+    /// Blocks of `rows[k]` cell rows of 100 particles each; a part of `p` walks its share of
+    /// the rows and, split, the row on either side (as a P2G part does).
+    fn rows_model(rows: &[usize]) -> impl Fn(usize, usize) -> Vec<usize> + '_ {
+        move |k, p| {
+            let r = rows[k];
+            let p = p.min(r);
+            let extra = if p > 1 { 2 } else { 0 };
+            (0..p).map(|i| 100 * ((i + 1) * r / p - i * r / p + extra)).collect()
+        }
+    }
+
+    /// Three equal blocks on two threads: whole, one thread takes two (makespan 2000); one
+    /// of them in two parts of 7 walked rows gives 1700, and a second split 2100, so exactly
+    /// one block is split. Four equal blocks already share two threads evenly: none is.
+    #[test]
+    fn a_pass_is_split_where_that_evens_the_threads() {
+        assert_eq!(plan_parts(3, 2, rows_model(&[10, 10, 10])), vec![2, 1, 1]);
+        assert_eq!(plan_parts(4, 2, rows_model(&[10, 10, 10, 10])), vec![1, 1, 1, 1]);
+        // One block holding the pass: split until the extra rows cost more than they even.
+        assert_eq!(plan_parts(1, 2, rows_model(&[10])), vec![2]);
+        // One thread: nothing to even.
+        assert_eq!(plan_parts(3, 1, rows_model(&[10, 10, 10])), vec![1, 1, 1]);
+        // A block of one row cannot be split.
+        assert_eq!(plan_parts(1, 2, rows_model(&[1])), vec![1]);
+    }
 }
