@@ -23,8 +23,9 @@
 //! blocks run in parallel, then the odd ones; inside a block particles are accumulated in
 //! sorted order. Where that evens the threads' loads (`plan_parts`), a block is split by
 //! sample rows between threads: the part owning rows `y0..y1` walks the block's particles
-//! of cell rows `y0 − 1 ..= y1`, in sorted order, and writes only its own rows. Each sample therefore receives its contributions in an order fixed by the
-//! particle order alone — the same bits for any thread count, and no atomics
+//! of cell rows `y0 − 1 ..= y1`, in sorted order, and writes only its own rows. Each sample
+//! therefore receives its contributions in an order fixed by the particle order alone —
+//! the same bits for any thread count, and no atomics
 //! (`tests/simulation.rs::p2g_is_the_one_particle_accumulation` restates that order). The
 //! particles of a task are taken [`LANES`] at a time: one [`LaneStencil`] gives the group's
 //! weights (lane by lane, each particle's own bits), then each particle adds its samples, in
@@ -332,6 +333,7 @@ pub fn particles_to_grid(dims: &GridDims, p: &Particles, bins: &CellBins, layout
         // on every lattice), in sorted order, and writes only its own rows: every sample still
         // receives its contributions from the block's particles in sorted order, so the bits
         // do not depend on the parts (`plan_parts` chooses how many).
+        //
         // The particles of cell rows `rows.start − 1 ..= rows.end` of each of block `b`'s
         // planes, in order (all of them for an unsplit block): what a task walks.
         let task_ranges = |b: usize, rows: &std::ops::Range<usize>| -> Vec<std::ops::Range<usize>> {
