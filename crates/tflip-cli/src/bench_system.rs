@@ -162,32 +162,53 @@ pub fn run(a: BenchSystemArgs) -> Result<(), String> {
             }
             let r = r.expect("at least one solve");
             let label = match amg_setup {
-                Some(setup) if kind.uses_amg() => format!("{} (setup {setup:.3} s)", kind.name()),
+                Some(setup) if kind.uses_amg() => format!("{} (setup {} s)", kind.name(), secs(setup)),
                 _ => kind.name().to_string(),
             };
             match r {
                 Ok(info) => println!(
-                    "| {name} | {} | {} | {label} | {s:.3} | {} | {:.2e} | {} |",
+                    "| {name} | {} | {} | {label} | {} | {} | {:.2e} | {} |",
                     m.nrows,
                     m.nnz(),
+                    secs(s),
                     info.iterations,
                     info.rel_residual,
                     py_total.map_or("–".into(), |p| format!("{:.2}", p / s))
                 ),
-                Err(e) => println!("| {name} | {} | {} | {} | {s:.3} | – | – | failed: {e} |", m.nrows, m.nnz(), kind.name()),
+                Err(e) => println!("| {name} | {} | {} | {} | {} | – | – | failed: {e} |", m.nrows, m.nnz(), kind.name(), secs(s)),
             }
         }
         if let (Some(v), Some(total)) = (&pyamg, py_total) {
             println!(
-                "| {name} | {} | {} | PyAMG SA + {} (setup {:.3} s) | {total:.3} | {} | {:.2e} | 1 |",
+                "| {name} | {} | {} | PyAMG SA + {} (setup {} s) | {} | {} | {:.2e} | 1 |",
                 m.nrows,
                 m.nnz(),
                 v["accel"].as_str().unwrap_or("?"),
-                v["setup_s"].as_f64().unwrap_or(f64::NAN),
+                secs(v["setup_s"].as_f64().unwrap_or(f64::NAN)),
+                secs(total),
                 v["iterations"],
                 v["rel_residual"].as_f64().unwrap_or(f64::NAN)
             );
         }
     }
     Ok(())
+}
+
+/// Seconds in fixed notation with three decimals, more below 0.1 s so that three
+/// significant figures remain (a small system's millisecond solves are told apart): 0.450,
+/// 0.00213, 1.500.
+fn secs(s: f64) -> String {
+    let digits = if s.is_finite() && s > 0.0 { (2 - s.log10().floor() as i64).max(3) as usize } else { 3 };
+    format!("{s:.digits$}")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn seconds_keep_three_significant_figures() {
+        assert_eq!(super::secs(0.45), "0.450");
+        assert_eq!(super::secs(0.002134), "0.00213");
+        assert_eq!(super::secs(1.5), "1.500");
+        assert_eq!(super::secs(f64::NAN), "NaN");
+    }
 }
