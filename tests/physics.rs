@@ -1,7 +1,7 @@
-//! The simulator against expectations from outside the code: hydrostatics, a sloshing
-//! standing wave against linear water-wave theory, and the effects doing what the scene
-//! file says (emitter counts and velocities, the push's and the radial force's
-//! accelerations, the tube field's geometry, `Scene::scaled`).
+//! The simulator against expectations from outside the code: hydrostatics (and the warm
+//! start it makes exact), a sloshing standing wave against linear water-wave theory, and
+//! the effects doing what the scene file says (emitter counts and velocities, the push's
+//! and the radial force's accelerations, the tube field's geometry, `Scene::scaled`).
 use tflip::grid::CellClass;
 use tflip::scene::{self, Simulation};
 
@@ -112,6 +112,33 @@ fn a_column_at_rest_stays_at_rest_with_hydrostatic_pressure() {
                     rho * g * h / 2.0 / tp
                 );
             }
+        }
+    }
+}
+
+/// The warm start against hydrostatics: at rest the pressure is the same every step, so the
+/// previous step's pressure (converted to this step's `p̃ = p Δt / ρ`) already solves the
+/// next system, and after the first step each solve takes at most one iteration, for every
+/// consistent method and with a tensor. A cold start takes the full count each step, so the
+/// bound is the warm start's doing (a guess off by a scale, or read from the wrong cells,
+/// breaks it). On the published scenes, whose pressure changes from step to step, it saves
+/// little (README "Solvers").
+#[test]
+fn the_warm_start_solves_a_column_at_rest_at_once() {
+    let diag = "[[tensors]]\nkind = \"uniform\"\ntensor = { eigenvalues = [0.5, 0.8, 0.25], e1 = [1.0, 0.0, 0.0], e2 = [0.0, 1.0, 0.0] }";
+    for tensor in ["", diag] {
+        for method in METHODS {
+            let what = format!("{method}, tensor {}", if tensor.is_empty() { "I" } else { "diag(0.5, 0.8, 0.25)" });
+            let iterations = |warm: bool| {
+                let text = column(method, tensor).replace("tolerance = 1e-12", &format!("tolerance = 1e-12\nwarm_start = {warm}"));
+                let mut sim = build(&text);
+                (0..10)
+                    .map(|_| sim.pipeline.step(&mut sim.state).unwrap_or_else(|e| panic!("{what}: {e}")).solver_iterations)
+                    .collect::<Vec<_>>()
+            };
+            let (warm, cold) = (iterations(true), iterations(false));
+            assert!(warm[1..].iter().all(|&n| n <= 1), "{what}: warm-started iterations {warm:?}");
+            assert!(cold.iter().all(|&n| n >= 5), "{what}: cold iterations {cold:?}");
         }
     }
 }

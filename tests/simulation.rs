@@ -416,51 +416,6 @@ fn warm_started_solves_give_the_same_flow_with_fewer_iterations() {
     assert!(worst < 1e-6, "warm and cold particle positions differ by {worst:e} m");
 }
 
-/// An outside expectation for the warm start: still water is in hydrostatic equilibrium, so
-/// its pressure is the same every step and the previous step's pressure (converted to this
-/// step's `p̃ = p Δt / ρ`) already solves the next system. A resting layer is then solved in
-/// at most one iteration after the first step, by every method, where a cold start needs the
-/// full count each step (a guess off by a scale, or read from the wrong cells, fails the
-/// first assertion). On the published scenes, whose pressure changes step to step, the warm
-/// start saves little (README "Solvers").
-#[test]
-fn the_warm_start_solves_resting_water_at_once() {
-    let text = |method: &str, warm: bool| {
-        format!(
-            r#"
-name = "rest"
-[grid]
-size = [12, 12, 12]
-walls = false
-[time]
-dt = 0.01
-frames = 30
-[fluid]
-particles_per_cell = 8
-blocks = [{{ min = [0, 0, 0], max = [12, 12, 4] }}]
-[projection]
-method = "{method}"
-warm_start = {warm}
-[effects]
-gravity = [0.0, 0.0, -10.0]
-surface_condition = true
-"#
-        )
-    };
-    for method in ["face", "face-edge", "isotropic"] {
-        let (mw, mc) = (run(&mut build(&text(method, true)), 10), run(&mut build(&text(method, false)), 10));
-        let its = |m: &[StepMetrics]| m.iter().map(|m| m.solver_iterations).collect::<Vec<_>>();
-        assert!(mw[1..].iter().all(|m| m.solver_iterations <= 1), "{method}: warm-started iterations {:?}", its(&mw));
-        assert!(mc.iter().all(|m| m.solver_iterations >= 5), "{method}: cold iterations {:?}", its(&mc));
-        // At rest: the energy stays at round-off (a layer that moved would not test this).
-        assert!(
-            mw.iter().all(|m| m.kinetic_energy < 1e-12),
-            "{method}: kinetic energy {:?}",
-            mw.iter().map(|m| m.kinetic_energy).collect::<Vec<_>>()
-        );
-    }
-}
-
 /// Frames are on the 1/fps clock (S6, §5.1 "30 quadros por segundo"): frame n is written
 /// after the first step whose end time reaches n/30, so 600 frames are 20 s whatever Δt.
 #[test]
