@@ -159,11 +159,12 @@ impl DenseLu {
 }
 
 /// A smoothed-aggregation hierarchy of one matrix, with the cycle's work vectors.
-pub struct Amg {
+pub struct Amg<'a> {
     levels: Vec<Level>,
-    /// The finest level's matrix in `f64` with 32-bit indices: what the Krylov iteration
-    /// around the cycle multiplies by ([`Amg::fine_operator`]).
-    fine: Option<Operator<'static>>,
+    /// The finest level's matrix in `f64` with 32-bit indices (its values borrowed from the
+    /// matrix the hierarchy was built from): what the Krylov iteration around the cycle
+    /// multiplies by ([`Amg::fine_operator`]).
+    fine: Option<Operator<'a>>,
     coarse_a: CsrMatrix,
     coarse: Coarsest,
     work: Vec<Work>,
@@ -444,9 +445,9 @@ fn inverse_diagonal(a: &CsrMatrix) -> Result<Vec<f64>, SolveError> {
         .collect()
 }
 
-impl Amg {
+impl<'a> Amg<'a> {
     /// Build the hierarchy of `a` (square, positive diagonal).
-    pub fn new(a: &CsrMatrix) -> Result<Amg, SolveError> {
+    pub fn new(a: &'a CsrMatrix) -> Result<Amg<'a>, SolveError> {
         let mut levels = Vec::new();
         // The cycle's copies are `f32`, which spans 1e-38 … 3e38: a matrix whose largest
         // entry lies outside 2^±32 has its hierarchy built from `c A` instead, `c` the power
@@ -533,7 +534,7 @@ impl Amg {
             .collect();
         // With a level to cycle on: the `f64` compact copy of `a` for the Krylov iteration,
         // and the cycle's finest vectors.
-        let fine = (!levels.is_empty()).then(|| Operator::owned(Cow::Borrowed(a)));
+        let fine = (!levels.is_empty()).then(|| Operator::new(a));
         let n32 = if levels.is_empty() { 0 } else { a.nrows };
         Ok(Amg { levels, fine, coarse_a: cur.into_owned(), coarse, work, b32: vec![0.0; n32], x32: vec![0.0; n32], c })
     }
@@ -542,7 +543,7 @@ impl Amg {
     /// compact copy (the same bits as `Operator::new` of that matrix, without a second
     /// copy); `None` when there is no such copy (a matrix solved by the dense LU alone, or
     /// one whose indices do not fit 32 bits).
-    pub fn fine_operator(&self) -> Option<Operator<'static>> {
+    pub fn fine_operator(&self) -> Option<Operator<'a>> {
         self.fine.as_ref().and_then(|a| a.shared())
     }
 

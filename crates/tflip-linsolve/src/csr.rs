@@ -34,26 +34,27 @@ impl<T> Shared<T> {
 /// A CSR matrix stored for the product only, with `u32` column indices and row starts: 12
 /// bytes per stored entry where [`CsrMatrix`] moves 16, and the product is memory-bound. Built
 /// once per solve (or per AMG level); its product sums each row in the same order as
-/// [`CsrMatrix::mul_vec`], so the results are the same bits.
+/// [`CsrMatrix::mul_vec`], so the results are the same bits. The values are the matrix's own,
+/// borrowed: only the indices are narrowed (copying the values took 2.7–3.3 ms per solve of
+/// the rotated 64³ face + edge system, 49 MB of them, timed alone).
 #[derive(Clone, Debug)]
-pub struct SpmvMatrix {
+pub struct SpmvMatrix<'a> {
     nrows: usize,
     ncols: usize,
     row_ptr: Vec<u32>,
     col_idx: Vec<u32>,
-    vals: Vec<f64>,
+    vals: std::borrow::Cow<'a, [f64]>,
 }
 
-impl SpmvMatrix {
+impl<'a> SpmvMatrix<'a> {
     /// `None` when an index does not fit in 32 bits (then use the matrix itself).
     ///
     /// Panics if `a` is not a valid CSR matrix (row starts from 0 to the entry count, never
     /// decreasing; every column below `ncols`): the product reads `x` and the entries
     /// unchecked on that guarantee.
-    pub fn new(a: &CsrMatrix) -> Option<SpmvMatrix> {
+    pub fn new(a: &'a CsrMatrix) -> Option<SpmvMatrix<'a>> {
         let (row_ptr, col_idx) = narrow_indices(a, "SpmvMatrix")?;
-        let vals = map_entries(&a.vals, a.nnz() > PARALLEL_NNZ, |&v| v);
-        Some(SpmvMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals })
+        Some(SpmvMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals: std::borrow::Cow::Borrowed(&a.vals) })
     }
     /// `y_i ← f(i, y_i, (A x)_i)`, each row summed in [`CsrMatrix::mul_vec`]'s order: the fused
     /// update has the bits of the product followed by the elementwise `f`.
@@ -217,7 +218,7 @@ fn update_rows(nnz: usize, y: &mut [f64], row: impl Fn(usize) -> f64 + Sync, f: 
 /// The compact copy is shared (an AMG's finest level and the Krylov iteration around it
 /// multiply by the same copy of the system matrix).
 pub enum Operator<'a> {
-    Compact(std::sync::Arc<SpmvMatrix>),
+    Compact(std::sync::Arc<SpmvMatrix<'a>>),
     Plain(std::borrow::Cow<'a, CsrMatrix>),
 }
 
@@ -225,14 +226,9 @@ impl<'a> Operator<'a> {
     pub fn new(a: &'a CsrMatrix) -> Self {
         SpmvMatrix::new(a).map_or(Operator::Plain(std::borrow::Cow::Borrowed(a)), |m| Operator::Compact(m.into()))
     }
-    /// An operator that owns its matrix: the compact copy when it fits (the matrix itself is
-    /// then not kept), else the matrix (cloned if borrowed).
-    pub fn owned(a: std::borrow::Cow<'_, CsrMatrix>) -> Operator<'static> {
-        SpmvMatrix::new(&a).map_or_else(|| Operator::Plain(std::borrow::Cow::Owned(a.into_owned())), |m| Operator::Compact(m.into()))
-    }
     /// Another handle on the same compact copy (`None` for a plain matrix, which is not
     /// copied for sharing).
-    pub fn shared(&self) -> Option<Operator<'static>> {
+    pub fn shared(&self) -> Option<Operator<'a>> {
         match self {
             Operator::Compact(m) => Some(Operator::Compact(m.clone())),
             Operator::Plain(_) => None,

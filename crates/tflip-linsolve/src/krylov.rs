@@ -160,16 +160,16 @@ pub struct Pcg {
     pub precond: PcgPreconditioner,
 }
 
-enum Prec {
+enum Prec<'a> {
     Ic0(Ic0),
     Ilu0(Ilu0),
     Jacobi(Vec<f64>),
-    Amg(Box<Amg>),
+    Amg(Box<Amg<'a>>),
 }
 
-impl Prec {
+impl<'a> Prec<'a> {
     /// The compact system matrix an AMG preconditioner shares (see [`Amg::fine_operator`]).
-    fn operator(&self) -> Option<Operator<'static>> {
+    fn operator(&self) -> Option<Operator<'a>> {
         match self {
             Prec::Amg(m) => m.fine_operator(),
             _ => None,
