@@ -532,17 +532,17 @@ impl<'a> Amg<'a> {
                 Work { res: vec![0.0; n], d: vec![0.0; n], bc: vec![0.0; nc], xc: vec![0.0; nc] }
             })
             .collect();
-        // With a level to cycle on: the `f64` compact copy of `a` for the Krylov iteration,
-        // and the cycle's finest vectors.
+        // With a level to cycle on: `a` with 32-bit indices (its values borrowed) for the
+        // Krylov iteration, and the cycle's finest vectors.
         let fine = (!levels.is_empty()).then(|| Operator::new(a));
         let n32 = if levels.is_empty() { 0 } else { a.nrows };
         Ok(Amg { levels, fine, coarse_a: cur.into_owned(), coarse, work, b32: vec![0.0; n32], x32: vec![0.0; n32], c })
     }
 
     /// The product by the matrix the hierarchy was built from, through the finest level's
-    /// compact copy (the same bits as `Operator::new` of that matrix, without a second
-    /// copy); `None` when there is no such copy (a matrix solved by the dense LU alone, or
-    /// one whose indices do not fit 32 bits).
+    /// compact form (the same bits as `Operator::new` of that matrix, without narrowing its
+    /// indices a second time); `None` when there is none (a matrix solved by the dense LU
+    /// alone, or one whose indices do not fit 32 bits).
     pub fn fine_operator(&self) -> Option<Operator<'a>> {
         self.fine.as_ref().and_then(|a| a.shared())
     }

@@ -43,7 +43,7 @@ pub struct SpmvMatrix<'a> {
     ncols: usize,
     row_ptr: Vec<u32>,
     col_idx: Vec<u32>,
-    vals: std::borrow::Cow<'a, [f64]>,
+    vals: &'a [f64],
 }
 
 impl<'a> SpmvMatrix<'a> {
@@ -54,7 +54,7 @@ impl<'a> SpmvMatrix<'a> {
     /// unchecked on that guarantee.
     pub fn new(a: &'a CsrMatrix) -> Option<SpmvMatrix<'a>> {
         let (row_ptr, col_idx) = narrow_indices(a, "SpmvMatrix")?;
-        Some(SpmvMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals: std::borrow::Cow::Borrowed(&a.vals) })
+        Some(SpmvMatrix { nrows: a.nrows, ncols: a.ncols, row_ptr, col_idx, vals: &a.vals })
     }
     /// `y_i ← f(i, y_i, (A x)_i)`, each row summed in [`CsrMatrix::mul_vec`]'s order: the fused
     /// update has the bits of the product followed by the elementwise `f`.
