@@ -540,11 +540,10 @@ impl<'a> Amg<'a> {
     }
 
     /// The product by the matrix the hierarchy was built from, through the finest level's
-    /// compact form (the same bits as `Operator::new` of that matrix, without narrowing its
-    /// indices a second time); `None` when there is none (a matrix solved by the dense LU
-    /// alone, or one whose indices do not fit 32 bits).
+    /// operator (the same bits as `Operator::new` of that matrix, without narrowing its
+    /// indices a second time); `None` for a matrix solved by the dense LU alone.
     pub fn fine_operator(&self) -> Option<Operator<'a>> {
-        self.fine.as_ref().and_then(|a| a.shared())
+        self.fine.clone()
     }
 
     /// Unknowns per level, finest first (the last is the dense coarsest level).

@@ -214,25 +214,18 @@ fn update_rows(nnz: usize, y: &mut [f64], row: impl Fn(usize) -> f64 + Sync, f: 
 }
 
 /// The product of a matrix through [`SpmvMatrix`] when its indices fit, else through the
-/// matrix (borrowed, or owned by an AMG level): what the solvers' iterations multiply by.
-/// The compact copy is shared (an AMG's finest level and the Krylov iteration around it
-/// multiply by the same copy of the system matrix).
+/// matrix itself: what the solvers' iterations multiply by. Either way it borrows the
+/// matrix; a clone is another handle on the same narrowed indices (an AMG's finest level and
+/// the Krylov iteration around it multiply through one).
+#[derive(Clone)]
 pub enum Operator<'a> {
     Compact(std::sync::Arc<SpmvMatrix<'a>>),
-    Plain(std::borrow::Cow<'a, CsrMatrix>),
+    Plain(&'a CsrMatrix),
 }
 
 impl<'a> Operator<'a> {
     pub fn new(a: &'a CsrMatrix) -> Self {
-        SpmvMatrix::new(a).map_or(Operator::Plain(std::borrow::Cow::Borrowed(a)), |m| Operator::Compact(m.into()))
-    }
-    /// Another handle on the same compact copy (`None` for a plain matrix, which is not
-    /// copied for sharing).
-    pub fn shared(&self) -> Option<Operator<'a>> {
-        match self {
-            Operator::Compact(m) => Some(Operator::Compact(m.clone())),
-            Operator::Plain(_) => None,
-        }
+        SpmvMatrix::new(a).map_or(Operator::Plain(a), |m| Operator::Compact(m.into()))
     }
     pub fn nrows(&self) -> usize {
         match self {
@@ -820,7 +813,7 @@ mod tests {
         let b: Vec<f64> = (0..a.nrows).map(|i| (i % 31) as f64 / 7.0).collect();
         let mut ax = vec![0.0; a.nrows];
         a.mul_vec(&x, &mut ax);
-        for op in [Operator::new(&a), Operator::Plain(std::borrow::Cow::Borrowed(&a))] {
+        for op in [Operator::new(&a), Operator::Plain(&a)] {
             let mut r = vec![f64::NAN; a.nrows];
             op.mul_update(&x, &mut r, |i, _, s| b[i] - s);
             assert!(r.iter().zip(&ax).zip(&b).all(|((r, s), b)| r.to_bits() == (b - s).to_bits()));
