@@ -32,10 +32,19 @@
 //!
 //! until at most 400 unknowns remain (solved by dense LU with partial pivoting) or the
 //! coarsening stalls. Smoother: Chebyshev polynomial of degree 2 in `D⁻¹A` on
-//! `[ρ_G/30, ρ_G]`, `ρ_G` the Gershgorin bound of `ρ(D⁻¹A)` (a power-iteration estimate
+//! `[ρ_G/8, ρ_G]`, `ρ_G` the Gershgorin bound of `ρ(D⁻¹A)` (a power-iteration estimate
 //! can fall short of the spectrum, and the polynomial then amplifies what lies above), the
 //! same before and after the coarse correction, so for a symmetric matrix the cycle is a
-//! symmetric operator (usable in PCG).
+//! symmetric operator (usable in PCG). The lower end [`CHEBYSHEV_LOWER`]: the smoother only
+//! has to damp what the smoothed-aggregation coarse space does not represent, and a
+//! narrower interval damps that harder. `ρ_G/30` (PyAMG's fraction, but there of a tight
+//! estimate; `ρ_G` exceeds `ρ(D⁻¹A)`, 2.53 against ≈ 1.89 on the rotated 64³ finest level)
+//! took, with PCG on the three exported 64³ systems (isotropic, planar face + edge, rotated
+//! face + edge), 18 / 17 / 19 iterations; `ρ_G/8` takes 13 / 14 / 16 (BiCGSTAB 11 / 11 / 12
+//! → 8 / 8 / 9), and on the refinement test's 48³ systems 17 → 11 (isotropic), 18 → 12
+//! (planar λ = 1e-3), 22 → 18 (1e-5), 21 → 20 (rotated λ = 1e-2). Lower ends `ρ_G/6` …
+//! `ρ_G/10` do as well within an iteration; `/4` and `/12` begin to lose
+//! (`tests/solvers.rs::amg_iterations_stay_nearly_flat_as_the_grid_is_refined`).
 //!
 //! The cycle runs in `f32` (the setup in `f64`, but for the power iteration above): each
 //! level's matrices are kept as `csr::CycleMatrix` copies (`f32` values, rows summed in
@@ -44,7 +53,7 @@
 //! the coarsest LU solves in `f64`. A preconditioner only has to be a fixed operator close
 //! to `A⁻¹`, and the Krylov iteration around it (in `f64`, with the `f64` matrix) still
 //! reaches 1e-10: on the exported 64³ systems with the same iterations (18 / 17 / 19 with
-//! PCG) and the same printed residuals as the `f64` cycle. ILU(0) and MILU(0) already store
+//! PCG, then on `[ρ_G/30, ρ_G]`) and the same printed residuals as the `f64` cycle. ILU(0) and MILU(0) already store
 //! their off-diagonal factors in `f32`.
 //! What it gains (64³, `bench-system --repeat`, alternated with the `f64` cycle): the sum
 //! of the cycles' times in one PCG solve, isotropic 160–222 → 124–151 ms, rotated face + edge
@@ -70,6 +79,8 @@ use std::borrow::Cow;
 pub const THETA: f64 = 0.08;
 /// Strength of connection on the coarse (Galerkin) levels: `−a_ij ≥ θ max_k (−a_ik)`.
 pub const THETA_COARSE: f64 = 0.15;
+/// The Chebyshev smoother's interval is `[ρ_G / CHEBYSHEV_LOWER, ρ_G]` (see the module doc).
+pub const CHEBYSHEV_LOWER: f64 = 8.0;
 /// Largest system solved directly at the coarsest level.
 pub const MAX_COARSE: usize = 400;
 const MAX_LEVELS: usize = 16;
@@ -507,7 +518,7 @@ impl<'a> Amg<'a> {
             levels.push(Level {
                 a: a_cycle,
                 inv_diag: inv_diag.iter().map(|&v| v as f32).collect(),
-                lo: hi / 30.0,
+                lo: hi / CHEBYSHEV_LOWER,
                 hi,
                 p: cycle_matrix(&p)?,
                 r: cycle_matrix(&r)?,
