@@ -508,6 +508,11 @@ impl<'a> Amg<'a> {
                 let delta = if k == i { 1.0 } else { 0.0 };
                 delta - omega * inv_diag_f[i] * x
             });
+            // Freed before the level's largest products, whose results and blocks then reuse
+            // this memory (the CLI keeps freed memory, `crates/tflip-cli/src/memory.rs`)
+            // instead of faulting in fresh pages: on the rotated 64³ system `A P` faulted
+            // 17–19k pages per build with them alive, 2.3–7k without.
+            drop((t, inv_diag_f, filtered, strong, diag));
             let r = p.transpose();
             let ap = cur.product(&p);
             let coarse = r.product(&ap);
