@@ -397,8 +397,8 @@ impl CsrMatrix {
     /// A matrix built row by row in parallel: `row(scratch, i, cols, vals)` appends row
     /// `i`'s entries (columns sorted and unique); `scratch` comes from `init`, one per rayon
     /// job, and a row must not depend on what earlier rows left in it. `capacity(rows)`
-    /// bounds the entries of a block of rows (reserved up front: pages never written are
-    /// never touched, so a loose bound costs address space, not memory). Rows go in fixed
+    /// bounds the entries of a block of rows (reserved up front, and what the block did not
+    /// use returned once it is built, so a loose bound costs address space, not memory). Rows go in fixed
     /// blocks concatenated in order, so the result does not depend on the thread count.
     pub fn par_build<S>(
         nrows: usize,
@@ -434,6 +434,13 @@ impl CsrMatrix {
                     row(scratch, i, &mut cols, &mut vals);
                     ends.push(cols.len());
                 }
+                // A loose bound leaves most of the block's reservation unwritten: returned
+                // (in place) before the next block is reserved, it is where that one goes, so
+                // the blocks pack into fewer pages (rotated 64³ system, the finest level's
+                // `A P`, whose bound is 7.7× its entries: 2.6–7k page faults → 0.6–3.6k,
+                // 63–82 → 56–71 ms, three alternated runs of 3–6 builds).
+                cols.shrink_to_fit();
+                vals.shrink_to_fit();
                 (ends, cols, vals)
             })
             .collect();
