@@ -43,7 +43,8 @@
 //! face + edge), 18 / 17 / 19 iterations; `ρ_G/8` takes 13 / 14 / 16 (BiCGSTAB 11 / 11 / 12
 //! → 8 / 8 / 9), and on the refinement test's 48³ systems 17 → 11 (isotropic), 18 → 12
 //! (planar λ = 1e-3), 22 → 18 (1e-5), 21 → 20 (rotated λ = 1e-2). Lower ends `ρ_G/6` …
-//! `ρ_G/10` do as well within an iteration; `/4` and `/12` begin to lose
+//! `ρ_G/10` do as well within two iterations either way; `/4` and `/12` trade an iteration
+//! here and there (rotated 64³ 17 with `/4`; 48³ isotropic 12 and planar 1e-5 16 with `/12`)
 //! (`tests/solvers.rs::amg_iterations_stay_nearly_flat_as_the_grid_is_refined`).
 //!
 //! The cycle runs in `f32` (the setup in `f64`, but for the power iteration above): each
@@ -53,8 +54,8 @@
 //! the coarsest LU solves in `f64`. A preconditioner only has to be a fixed operator close
 //! to `A⁻¹`, and the Krylov iteration around it (in `f64`, with the `f64` matrix) still
 //! reaches 1e-10: on the exported 64³ systems with the same iterations (18 / 17 / 19 with
-//! PCG, then on `[ρ_G/30, ρ_G]`) and the same printed residuals as the `f64` cycle. ILU(0) and MILU(0) already store
-//! their off-diagonal factors in `f32`.
+//! PCG, then on `[ρ_G/30, ρ_G]`) and the same printed residuals as the `f64` cycle. ILU(0)
+//! and MILU(0) already store their off-diagonal factors in `f32`.
 //! What it gains (64³, `bench-system --repeat`, alternated with the `f64` cycle): the sum
 //! of the cycles' times in one PCG solve, isotropic 160–222 → 124–151 ms, rotated face + edge
 //! 337–416 → 225–310 ms.

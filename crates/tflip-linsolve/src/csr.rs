@@ -398,8 +398,9 @@ impl CsrMatrix {
     /// `i`'s entries (columns sorted and unique); `scratch` comes from `init`, one per rayon
     /// job, and a row must not depend on what earlier rows left in it. `capacity(rows)`
     /// bounds the entries of a block of rows (reserved up front, and what the block did not
-    /// use returned once it is built, so a loose bound costs address space, not memory). Rows go in fixed
-    /// blocks concatenated in order, so the result does not depend on the thread count.
+    /// use returned once it is built, so a loose bound costs address space, not memory).
+    /// Rows go in fixed blocks concatenated in order, so the result does not depend on the
+    /// thread count.
     pub fn par_build<S>(
         nrows: usize,
         ncols: usize,
