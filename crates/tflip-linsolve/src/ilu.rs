@@ -11,16 +11,101 @@ use crate::error::SolveError;
 /// preconditioner only has to approximate `A⁻¹`; the Krylov solver works with the exact
 /// f64 matrix and checks the true residual, so this changes iteration counts at most, never
 /// the accuracy of an accepted solution.
+///
+/// Each solve visits the rows level by level ([`Sweep`]), not in index order: in index order
+/// every row waits for the one before it (its x-neighbour), so the solve is one chain of
+/// dependent multiplies and subtractions, as long as the matrix has rows; within a level no
+/// row depends on another, and the core computes many rows at once. Every row is computed
+/// with the same operations in the same order from the same, final, values, so the result
+/// is the same bits as the solve in index order (`tests::apply_is_the_two_triangular_solves`).
 #[derive(Clone, Debug)]
 pub struct Ilu0 {
     n: usize,
-    /// Strictly lower part of each row, then strictly upper part.
-    row_ptr: Vec<u32>,
-    /// Position where the upper part of each row starts.
-    upper_start: Vec<u32>,
-    /// (column, value) of each off-diagonal entry, side by side: one slice walked per row.
+    /// The forward solve with `L`'s strictly lower part.
+    lower: Sweep,
+    /// The backward solve with `U`'s strictly upper part and the inverse pivots.
+    upper: Sweep,
+}
+
+/// One triangular solve as the order it computes the rows in: by level, a row's level one
+/// more than the highest of the rows it reads (0 for a row that reads none), and in index
+/// order within a level. Row `rows[k]` is computed `k`-th, from its off-diagonal entries
+/// `entries[ptr[k]..ptr[k + 1]]` (column, value; in column order) and, for the upper
+/// solve, its inverse pivot `scale[k]`.
+#[derive(Clone, Debug)]
+struct Sweep {
+    rows: Vec<u32>,
+    ptr: Vec<u32>,
     entries: Vec<(u32, f32)>,
-    inv_diag: Vec<f64>,
+    scale: Vec<f64>,
+}
+
+impl Sweep {
+    /// The sweep over the rows `order` yields (index order for the forward solve, reverse
+    /// index order for the backward one), row `i`'s entries `entries(i)`: each row's level
+    /// from the levels of the rows it reads, which `order` visits first (checked by
+    /// [`Ilu0::compact`]).
+    fn new(
+        n: usize,
+        order: impl Iterator<Item = usize> + Clone,
+        entries: impl Fn(usize) -> (std::ops::Range<usize>, Option<f64>),
+        all: &[(u32, f32)],
+    ) -> Sweep {
+        let mut level = vec![0u32; n];
+        for i in order.clone() {
+            let r = entries(i).0;
+            level[i] = all[r].iter().map(|&(c, _)| level[c as usize] + 1).max().unwrap_or(0);
+        }
+        // A counting sort by level, stable in `order`'s order.
+        let levels = level.iter().max().map_or(0, |m| *m as usize + 1);
+        let mut start = vec![0usize; levels + 1];
+        for &l in &level {
+            start[l as usize + 1] += 1;
+        }
+        for l in 0..levels {
+            start[l + 1] += start[l];
+        }
+        let mut rows = vec![0u32; n];
+        for i in order {
+            let l = level[i] as usize;
+            rows[start[l]] = i as u32;
+            start[l] += 1;
+        }
+        let mut ptr = Vec::with_capacity(n + 1);
+        let mut out = Vec::with_capacity(all.len());
+        let mut scale = Vec::new();
+        ptr.push(0);
+        for &i in &rows {
+            let (r, s) = entries(i as usize);
+            out.extend_from_slice(&all[r]);
+            scale.extend(s);
+            ptr.push(out.len() as u32);
+        }
+        Sweep { rows, ptr, entries: out, scale }
+    }
+
+    /// `x_i ← (x_i − Σ_j v_ij x_j) · s_i` for the rows in the sweep's order (`s_i` 1, i.e.
+    /// not applied, for the lower solve).
+    #[inline(always)]
+    fn run(&self, x: &mut [f64]) {
+        // SAFETY: every row and column is below n = x.len() and `ptr` lies within `entries`
+        // (checked in `Ilu0::compact`; the fields are private and never changed). The
+        // solves are serial and this is their innermost loop.
+        unsafe {
+            for k in 0..self.rows.len() {
+                let i = *self.rows.get_unchecked(k) as usize;
+                let (lo, hi) = (*self.ptr.get_unchecked(k) as usize, *self.ptr.get_unchecked(k + 1) as usize);
+                let mut s = *x.get_unchecked(i);
+                for &(c, v) in self.entries.get_unchecked(lo..hi) {
+                    s -= v as f64 * *x.get_unchecked(c as usize);
+                }
+                if !self.scale.is_empty() {
+                    s *= *self.scale.get_unchecked(k);
+                }
+                *x.get_unchecked_mut(i) = s;
+            }
+        }
+    }
 }
 
 /// MILU(0)'s share of the dropped fill-in moved to the pivot (Gustafsson 1978 moves all of
@@ -52,90 +137,36 @@ impl Ilu0 {
 
     fn compact(a: &CsrMatrix, (lu, diag): (CsrMatrix, Vec<usize>)) -> Result<Ilu0, SolveError> {
         let n = a.nrows;
-        if lu.nnz() >= u32::MAX as usize {
+        if lu.nnz() >= u32::MAX as usize || n >= u32::MAX as usize {
             return Err(SolveError::Dimension("ILU(0): more than 2³² non-zeros".into()));
         }
-        let mut row_ptr = Vec::with_capacity(n + 1);
-        let mut upper_start = Vec::with_capacity(n);
-        let mut entries = Vec::with_capacity(lu.nnz() - n);
-        let mut inv_diag = Vec::with_capacity(n);
-        row_ptr.push(0);
-        for i in 0..n {
-            for p in lu.row_ptr[i]..lu.row_ptr[i + 1] {
-                if p == diag[i] {
-                    upper_start.push(entries.len() as u32);
-                    inv_diag.push(1.0 / lu.vals[p]);
-                } else {
-                    entries.push((lu.col_idx[p] as u32, lu.vals[p] as f32));
-                }
-            }
-            row_ptr.push(entries.len() as u32);
-        }
-        // What `apply` reads unchecked: the lower part of row i is columns below i, the upper
-        // part columns above i and below n, and the row slices lie inside `entries`.
-        let ok = upper_start.len() == n
+        // What the sweeps read unchecked: the lower part of row i is columns below i, the
+        // upper part columns above i and below n, so every row a sweep reads comes earlier in
+        // its order (index order forward, reverse index order backward) and so in a lower
+        // level.
+        let ok = diag.len() == n
             && (0..n).all(|i| {
-                let (lo, mid, hi) = (row_ptr[i] as usize, upper_start[i] as usize, row_ptr[i + 1] as usize);
-                lo <= mid
-                    && mid <= hi
-                    && entries[lo..mid].iter().all(|&(c, _)| (c as usize) < i)
-                    && entries[mid..hi].iter().all(|&(c, _)| (c as usize) > i && (c as usize) < n)
+                let (lo, d, hi) = (lu.row_ptr[i], diag[i], lu.row_ptr[i + 1]);
+                lo <= d
+                    && d < hi
+                    && lu.col_idx[d] == i
+                    && lu.col_idx[lo..d].iter().all(|&c| c < i)
+                    && lu.col_idx[d + 1..hi].iter().all(|&c| c > i && c < n)
             });
         if !ok {
             return Err(SolveError::Factorization("ILU(0): a row without a diagonal or with unsorted columns".into()));
         }
-        Ok(Ilu0 { n, row_ptr, upper_start, entries, inv_diag })
+        let entries: Vec<(u32, f32)> = lu.col_idx.iter().zip(&lu.vals).map(|(&c, &v)| (c as u32, v as f32)).collect();
+        let lower = Sweep::new(n, 0..n, |i| (lu.row_ptr[i]..diag[i], None), &entries);
+        let upper = Sweep::new(n, (0..n).rev(), |i| (diag[i] + 1..lu.row_ptr[i + 1], Some(1.0 / lu.vals[diag[i]])), &entries);
+        Ok(Ilu0 { n, lower, upper })
     }
 
     /// `x ← U⁻¹ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
         assert_eq!(x.len(), self.n, "ILU(0): a vector of {} for {} rows", x.len(), self.n);
-        // SAFETY (both solves): every column is below n = x.len() (checked in `compact`; the
-        // fields are private and never changed). The solves are serial and this is their
-        // innermost loop.
-        let at = |x: &[f64], c: u32| unsafe { *x.get_unchecked(c as usize) };
-        // The solves are one dependency chain through the neighbour in x (row i needs row
-        // i − 1 forward, i + 1 backward). That neighbour's value is the one the loop just
-        // computed, so it is taken from a register (`prev`) instead of reloaded from the
-        // store just made (a store-to-load forward on the chain; the dam's BiCGSTAB+MILU(0)
-        // solve went from 8.3 to 7.6 ms per step). The same products and subtractions in the
-        // same order: the same bits.
-        let mut prev = 0.0;
-        for i in 0..self.n {
-            let mut s = x[i];
-            let lower = &self.entries[self.row_ptr[i] as usize..self.upper_start[i] as usize];
-            // Columns increase along the row: row i − 1, when stored, is the last entry.
-            let (rest, last) = match lower.split_last() {
-                Some((&(c, v), rest)) if i > 0 && c as usize == i - 1 => (rest, Some(v)),
-                _ => (lower, None),
-            };
-            for &(c, v) in rest {
-                s -= v as f64 * at(x, c);
-            }
-            if let Some(v) = last {
-                s -= v as f64 * prev;
-            }
-            x[i] = s;
-            prev = s;
-        }
-        for i in (0..self.n).rev() {
-            let mut s = x[i];
-            let upper = &self.entries[self.upper_start[i] as usize..self.row_ptr[i + 1] as usize];
-            // Row i + 1, when stored, is the first entry.
-            let rest = match upper.split_first() {
-                Some((&(c, v), rest)) if c as usize == i + 1 => {
-                    s -= v as f64 * prev;
-                    rest
-                }
-                _ => upper,
-            };
-            for &(c, v) in rest {
-                s -= v as f64 * at(x, c);
-            }
-            s *= self.inv_diag[i];
-            x[i] = s;
-            prev = s;
-        }
+        self.lower.run(x);
+        self.upper.run(x);
     }
 }
 
@@ -291,9 +322,10 @@ mod tests {
     }
 
     /// `apply` is the forward solve with the unit lower factor, then the backward solve with
-    /// the upper one, as textbook loops over the stored factors (each row's entries in column
-    /// order, every value read from `x`): the same bits, on rows that store their i ± 1
-    /// neighbour and rows that do not (the fast path takes that neighbour from a register).
+    /// the upper one, as textbook loops over the stored factors (rows in index order, each
+    /// row's entries in column order): the same bits, though the sweeps visit the rows level
+    /// by level (on this matrix, rows that store their i ± 1 neighbour and rows that do not,
+    /// the levels are not the index order).
     #[test]
     fn apply_is_the_two_triangular_solves() {
         // The 7-point Laplacian with every third x-coupling cut (both ways): rows without
@@ -313,6 +345,8 @@ mod tests {
         for tau in [0.0, MILU_TAU] {
             let (lu, diag) = eliminate(&a, tau).unwrap();
             let m = Ilu0::compact(&a, (lu.clone(), diag.clone())).unwrap();
+            // Neither sweep visits the rows in (reverse) index order.
+            assert!(m.lower.rows.windows(2).any(|w| w[0] > w[1]) && m.upper.rows.windows(2).any(|w| w[0] < w[1]));
             let b: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
             let mut want = b.clone();
             // The factors as stored: off-diagonal values in f32, inverse pivots in f64.
