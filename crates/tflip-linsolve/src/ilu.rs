@@ -6,16 +6,16 @@ use crate::error::SolveError;
 /// (IKJ elimination in f64) — or MILU(0) ([`Ilu0::modified`]), the same with the dropped
 /// fill-in moved to the diagonal.
 ///
-/// The factors are stored compactly for the triangular solves, which are serial and
-/// memory-bound: u32 column indices, f32 off-diagonal values, f64 inverse pivots. The
+/// The factors are stored compactly for the (serial) triangular solves: u32 column indices,
+/// f32 off-diagonal values, f64 inverse pivots. The
 /// preconditioner only has to approximate `A⁻¹`; the Krylov solver works with the exact
 /// f64 matrix and checks the true residual, so this changes iteration counts at most, never
 /// the accuracy of an accepted solution.
 ///
 /// Each solve visits the rows level by level ([`Sweep`]), not in index order: in index order
 /// every row waits for the one before it (its x-neighbour), so the solve is one chain of
-/// dependent multiplies and subtractions, as long as the matrix has rows; within a level no
-/// row depends on another, and the core computes many rows at once. Every row is computed
+/// dependent multiplies and subtractions through all the rows; within a level no row
+/// depends on another, and the core computes many rows at once. Every row is computed
 /// with the same operations in the same order from the same, final, values, so the result
 /// is the same bits as the solve in index order (`tests::apply_is_the_two_triangular_solves`).
 #[derive(Clone, Debug)]
@@ -88,9 +88,10 @@ impl Sweep {
     /// not applied, for the lower solve).
     #[inline(always)]
     fn run(&self, x: &mut [f64]) {
-        // SAFETY: every row and column is below n = x.len() and `ptr` lies within `entries`
-        // (checked in `Ilu0::compact`; the fields are private and never changed). The
-        // solves are serial and this is their innermost loop.
+        // SAFETY: every row is below n = x.len() (`rows` is a permutation of 0..n, made in
+        // `Sweep::new`), so is every column (checked in `Ilu0::compact` before the sweeps are
+        // made), and `ptr` lies within `entries` (made with it); the fields are private and
+        // never changed. The solves are serial and this is their innermost loop.
         unsafe {
             for k in 0..self.rows.len() {
                 let i = *self.rows.get_unchecked(k) as usize;
