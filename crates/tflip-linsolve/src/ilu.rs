@@ -12,7 +12,7 @@ use crate::error::SolveError;
 /// f64 matrix and checks the true residual, so this changes iteration counts at most, never
 /// the accuracy of an accepted solution.
 ///
-/// Each solve visits the rows level by level ([`Sweep`]), not in index order: in index order
+/// Each solve visits the rows level by level (`Sweep`), not in index order: in index order
 /// every row waits for the one before it (its x-neighbour), so the solve is one chain of
 /// dependent multiplies and subtractions through all the rows; within a level no row
 /// depends on another, and the core computes many rows at once. Every row is computed
