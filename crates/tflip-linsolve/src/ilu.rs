@@ -139,7 +139,7 @@ impl Ilu0 {
     fn compact(a: &CsrMatrix, (lu, diag): (CsrMatrix, Vec<usize>)) -> Result<Ilu0, SolveError> {
         let n = a.nrows;
         if lu.nnz() >= u32::MAX as usize || n >= u32::MAX as usize {
-            return Err(SolveError::Dimension("ILU(0): more than 2³² non-zeros".into()));
+            return Err(SolveError::Dimension("ILU(0): more than 2³² rows or non-zeros".into()));
         }
         // What the sweeps read unchecked: the lower part of row i is columns below i, the
         // upper part columns above i and below n, so every row a sweep reads comes earlier in
