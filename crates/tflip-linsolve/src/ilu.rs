@@ -22,39 +22,54 @@ use crate::error::SolveError;
 pub struct Ilu0 {
     n: usize,
     /// The forward solve with `L`'s strictly lower part.
-    lower: Sweep,
+    lower: Sweep<f32>,
     /// The backward solve with `U`'s strictly upper part and the inverse pivots.
-    upper: Sweep,
+    upper: Sweep<f32>,
 }
 
 /// One triangular solve as the order it computes the rows in: by level, a row's level one
 /// more than the highest of the rows it reads (0 for a row that reads none), and in index
 /// order within a level. Row `rows[k]` is computed `k`-th, from its off-diagonal entries
-/// `entries[ptr[k]..ptr[k + 1]]` (column, value; in column order) and, for the upper
-/// solve, its inverse pivot `scale[k]`.
+/// `entries[ptr[k]..ptr[k + 1]]` (column, value; subtracted in that order) and, unless `op`
+/// is [`Last::None`], its pivot's factor or divisor `diag[k]`. ILU(0)'s factors are `f32`
+/// ([`Ilu0`]), IC(0)'s `f64` ([`Ic0`]).
 #[derive(Clone, Debug)]
-struct Sweep {
+struct Sweep<V> {
     rows: Vec<u32>,
     ptr: Vec<u32>,
-    entries: Vec<(u32, f32)>,
-    scale: Vec<f64>,
+    entries: Vec<(u32, V)>,
+    op: Last,
+    diag: Vec<f64>,
 }
 
-impl Sweep {
-    /// The sweep over the rows `order` yields (index order for the forward solve, reverse
-    /// index order for the backward one), row `i`'s entries `entries(i)`: each row's level
-    /// from the levels of the rows it reads, which `order` visits first (checked by
-    /// [`Ilu0::compact`]).
+/// A sweep row's last operation, after its subtractions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Last {
+    /// None (a unit triangle).
+    None,
+    /// Times the row's `diag` (an inverse pivot).
+    Mul,
+    /// Divided by the row's `diag` (a pivot).
+    Div,
+}
+
+impl<V: Copy + Into<f64>> Sweep<V> {
+    /// The sweep over the rows `order` yields (index order for a lower triangle, reverse
+    /// index order for an upper one), row `i` reading the entries `all[of(i)]` and, unless
+    /// `op` is [`Last::None`], the value `diag(i)`: each row's level from the levels of the
+    /// rows it reads, which `order` visits first (the callers check that every entry's column
+    /// lies on the side `order` has already visited, and below 2³²).
     fn new(
         n: usize,
         order: impl Iterator<Item = usize> + Clone,
-        entries: impl Fn(usize) -> (std::ops::Range<usize>, Option<f64>),
-        all: &[(u32, f32)],
-    ) -> Sweep {
+        of: impl Fn(usize) -> std::ops::Range<usize>,
+        all: &[(u32, V)],
+        op: Last,
+        diag: impl Fn(usize) -> f64,
+    ) -> Sweep<V> {
         let mut level = vec![0u32; n];
         for i in order.clone() {
-            let r = entries(i).0;
-            level[i] = all[r].iter().map(|&(c, _)| level[c as usize] + 1).max().unwrap_or(0);
+            level[i] = all[of(i)].iter().map(|&(c, _)| level[c as usize] + 1).max().unwrap_or(0);
         }
         // A counting sort by level, stable in `order`'s order.
         let levels = level.iter().max().map_or(0, |m| *m as usize + 1);
@@ -72,38 +87,45 @@ impl Sweep {
             start[l] += 1;
         }
         let mut ptr = Vec::with_capacity(n + 1);
-        let mut out = Vec::with_capacity(all.len());
-        let mut scale = Vec::new();
+        let mut entries = Vec::with_capacity(all.len());
         ptr.push(0);
         for &i in &rows {
-            let (r, s) = entries(i as usize);
-            out.extend_from_slice(&all[r]);
-            scale.extend(s);
-            ptr.push(out.len() as u32);
+            entries.extend_from_slice(&all[of(i as usize)]);
+            ptr.push(entries.len() as u32);
         }
-        Sweep { rows, ptr, entries: out, scale }
+        let diag = if op == Last::None { Vec::new() } else { rows.iter().map(|&i| diag(i as usize)).collect() };
+        Sweep { rows, ptr, entries, op, diag }
     }
 
-    /// `x_i ← (x_i − Σ_j v_ij x_j) · s_i` for the rows in the sweep's order (`s_i` 1, i.e.
-    /// not applied, for the lower solve).
-    #[inline(always)]
+    /// `x_i ← (x_i − Σ_j v_ij x_j)`, then times or divided by `d_i` ([`Last`]), for the rows in
+    /// the sweep's order.
     fn run(&self, x: &mut [f64]) {
+        // SAFETY (the three reads of `diag`): for `Mul` and `Div`, `diag` has an entry per
+        // row of the sweep (made in `Sweep::new`).
+        match self.op {
+            Last::None => self.run_with(x, |s, _| s),
+            Last::Mul => self.run_with(x, |s, k| s * unsafe { *self.diag.get_unchecked(k) }),
+            Last::Div => self.run_with(x, |s, k| s / unsafe { *self.diag.get_unchecked(k) }),
+        }
+    }
+
+    #[inline(always)]
+    fn run_with(&self, x: &mut [f64], last: impl Fn(f64, usize) -> f64) {
+        assert_eq!(x.len(), self.rows.len(), "a triangular sweep of {} rows on a vector of {}", self.rows.len(), x.len());
         // SAFETY: every row is below n = x.len() (`rows` is a permutation of 0..n, made in
-        // `Sweep::new`), so is every column (checked in `Ilu0::compact` before the sweeps are
-        // made), and `ptr` lies within `entries` (made with it); the fields are private and
-        // never changed. The solves are serial and this is their innermost loop.
+        // `Sweep::new`; asserted above), so is every column (checked by the callers before
+        // the sweeps are made), and `ptr` lies within `entries` (made with it); the fields
+        // are private and never changed. The solves are serial and this is their innermost
+        // loop.
         unsafe {
             for k in 0..self.rows.len() {
                 let i = *self.rows.get_unchecked(k) as usize;
                 let (lo, hi) = (*self.ptr.get_unchecked(k) as usize, *self.ptr.get_unchecked(k + 1) as usize);
                 let mut s = *x.get_unchecked(i);
                 for &(c, v) in self.entries.get_unchecked(lo..hi) {
-                    s -= v as f64 * *x.get_unchecked(c as usize);
+                    s -= v.into() * *x.get_unchecked(c as usize);
                 }
-                if !self.scale.is_empty() {
-                    s *= *self.scale.get_unchecked(k);
-                }
-                *x.get_unchecked_mut(i) = s;
+                *x.get_unchecked_mut(i) = last(s, k);
             }
         }
     }
@@ -158,8 +180,8 @@ impl Ilu0 {
             return Err(SolveError::Factorization("ILU(0): a row without a diagonal or with unsorted columns".into()));
         }
         let entries: Vec<(u32, f32)> = lu.col_idx.iter().zip(&lu.vals).map(|(&c, &v)| (c as u32, v as f32)).collect();
-        let lower = Sweep::new(n, 0..n, |i| (lu.row_ptr[i]..diag[i], None), &entries);
-        let upper = Sweep::new(n, (0..n).rev(), |i| (diag[i] + 1..lu.row_ptr[i + 1], Some(1.0 / lu.vals[diag[i]])), &entries);
+        let lower = Sweep::new(n, 0..n, |i| lu.row_ptr[i]..diag[i], &entries, Last::None, |_| 1.0);
+        let upper = Sweep::new(n, (0..n).rev(), |i| diag[i] + 1..lu.row_ptr[i + 1], &entries, Last::Mul, |i| 1.0 / lu.vals[diag[i]]);
         Ok(Ilu0 { n, lower, upper })
     }
 
@@ -172,10 +194,20 @@ impl Ilu0 {
 }
 
 /// IC(0): `A ≈ L Lᵀ` on the lower pattern of a symmetric positive definite `A`.
+///
+/// The two solves are sweeps in level order, as [`Ilu0`]'s (`Sweep`), with `f64` factors:
+/// forward `L`'s rows, backward the rows of `Lᵀ` with their entries in decreasing column
+/// order — the subtractions the column-oriented backward solve makes into `x_j`, in the
+/// order it makes them (rows `i > j` from the last), so the same bits
+/// (`tests::ic0_apply_is_the_two_triangular_solves`).
 #[derive(Clone, Debug)]
 pub struct Ic0 {
-    /// Lower triangle including the diagonal (last entry of each row).
-    l: CsrMatrix,
+    n: usize,
+    /// `L y = x`: each row's strictly lower entries, divided by its pivot.
+    lower: Sweep<f64>,
+    /// `Lᵀ x = y`: each row of `Lᵀ`'s strictly upper entries (`l_ij`, `i > j`, from the
+    /// largest `i`), divided by its pivot.
+    upper: Sweep<f64>,
 }
 
 impl Ic0 {
@@ -224,29 +256,47 @@ impl Ic0 {
             }
             l.vals[end - 1] = d.sqrt();
         }
-        Ok(Ic0 { l })
+        Self::sweeps(&l)
+    }
+
+    /// The two sweeps of the factor `l` (lower triangle, each row's pivot its last entry;
+    /// columns below the row, as `new` builds it).
+    fn sweeps(l: &CsrMatrix) -> Result<Ic0, SolveError> {
+        let n = l.nrows;
+        if l.nnz() >= u32::MAX as usize {
+            return Err(SolveError::Dimension("IC(0): more than 2³² non-zeros".into()));
+        }
+        let pivot = |i: usize| l.vals[l.row_ptr[i + 1] - 1];
+        let entries: Vec<(u32, f64)> = l.col_idx.iter().zip(&l.vals).map(|(&c, &v)| (c as u32, v)).collect();
+        let lower = Sweep::new(n, 0..n, |i| l.row_ptr[i]..l.row_ptr[i + 1] - 1, &entries, Last::Div, pivot);
+        // `Lᵀ` by rows: row j gets (i, l_ij) for every i > j, the rows i visited from the last.
+        let mut tptr = vec![0usize; n + 1];
+        for i in 0..n {
+            for &j in &l.col_idx[l.row_ptr[i]..l.row_ptr[i + 1] - 1] {
+                tptr[j + 1] += 1;
+            }
+        }
+        for j in 0..n {
+            tptr[j + 1] += tptr[j];
+        }
+        let mut next = tptr.clone();
+        let mut transposed = vec![(0u32, 0.0f64); tptr[n]];
+        for i in (0..n).rev() {
+            for p in l.row_ptr[i]..l.row_ptr[i + 1] - 1 {
+                let j = l.col_idx[p];
+                transposed[next[j]] = (i as u32, l.vals[p]);
+                next[j] += 1;
+            }
+        }
+        let upper = Sweep::new(n, (0..n).rev(), |j| tptr[j]..tptr[j + 1], &transposed, Last::Div, pivot);
+        Ok(Ic0 { n, lower, upper })
     }
 
     /// `x ← L⁻ᵀ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
-        let l = &self.l;
-        let n = l.nrows;
-        for i in 0..n {
-            let (s, e) = (l.row_ptr[i], l.row_ptr[i + 1]);
-            let mut v = x[i];
-            for p in s..e - 1 {
-                v -= l.vals[p] * x[l.col_idx[p]];
-            }
-            x[i] = v / l.vals[e - 1];
-        }
-        for i in (0..n).rev() {
-            let (s, e) = (l.row_ptr[i], l.row_ptr[i + 1]);
-            x[i] /= l.vals[e - 1];
-            let xi = x[i];
-            for p in s..e - 1 {
-                x[l.col_idx[p]] -= l.vals[p] * xi;
-            }
-        }
+        assert_eq!(x.len(), self.n, "IC(0): a vector of {} for {} rows", x.len(), self.n);
+        self.lower.run(x);
+        self.upper.run(x);
     }
 }
 
@@ -367,6 +417,54 @@ mod tests {
             m.apply(&mut got);
             assert!(got.iter().zip(&want).all(|(g, w)| g.to_bits() == w.to_bits()), "τ = {tau}");
         }
+    }
+
+    /// IC(0)'s `apply` is the textbook solves with its factor: forward by rows, backward by
+    /// columns (each `x_i`, once final, subtracted from the rows above it), in index order:
+    /// the same bits, though both sweeps visit the rows level by level (not in index order,
+    /// checked).
+    #[test]
+    fn ic0_apply_is_the_two_triangular_solves() {
+        // An SPD matrix with rows that couple to their i − 1 neighbour and rows that do not:
+        // the 7-point Laplacian with every third x-coupling cut (both ways).
+        let full = poisson(5);
+        let rows: Vec<Vec<(usize, f64)>> = (0..full.nrows)
+            .map(|i| {
+                let (c, v) = full.row(i);
+                let cut = |j: usize| (i.max(j) % 3 == 0) && i.abs_diff(j) == 1;
+                c.iter().zip(v).filter(|(j, _)| !cut(**j)).map(|(j, x)| (*j, *x)).collect()
+            })
+            .collect();
+        let a = CsrMatrix::from_rows(full.ncols, rows);
+        let n = a.nrows;
+        let m = Ic0::new(&a).unwrap();
+        assert!(m.lower.rows.windows(2).any(|w| w[0] > w[1]) && m.upper.rows.windows(2).any(|w| w[0] < w[1]));
+        // The factor as `Ic0::new` computes it, read back from the forward sweep: row i's
+        // entries and pivot.
+        let mut lrow: Vec<(Vec<(usize, f64)>, f64)> = vec![(Vec::new(), 0.0); n];
+        for (k, &i) in m.lower.rows.iter().enumerate() {
+            let e = &m.lower.entries[m.lower.ptr[k] as usize..m.lower.ptr[k + 1] as usize];
+            lrow[i as usize] = (e.iter().map(|&(c, v)| (c as usize, v)).collect(), m.lower.diag[k]);
+        }
+        let b: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
+        let mut want = b.clone();
+        for i in 0..n {
+            let mut v = want[i];
+            for &(c, l) in &lrow[i].0 {
+                v -= l * want[c];
+            }
+            want[i] = v / lrow[i].1;
+        }
+        for i in (0..n).rev() {
+            want[i] /= lrow[i].1;
+            let xi = want[i];
+            for &(c, l) in &lrow[i].0 {
+                want[c] -= l * xi;
+            }
+        }
+        let mut got = b.clone();
+        m.apply(&mut got);
+        assert!(got.iter().zip(&want).all(|(g, w)| g.to_bits() == w.to_bits()));
     }
 
     /// MILU(0)'s defining property: with all the dropped fill moved to the pivot (τ = 1),
