@@ -372,15 +372,9 @@ mod tests {
         (0..n).map(|i| u1[i] + (lu.row_ptr[i]..diag[i]).map(|p| lu.vals[p] * u1[lu.col_idx[p]]).sum::<f64>()).collect()
     }
 
-    /// `apply` is the forward solve with the unit lower factor, then the backward solve with
-    /// the upper one, as textbook loops over the stored factors (rows in index order, each
-    /// row's entries in column order): the same bits, though the sweeps visit the rows level
-    /// by level (on this matrix, rows that store their i ± 1 neighbour and rows that do not,
-    /// the levels are not the index order).
-    #[test]
-    fn apply_is_the_two_triangular_solves() {
-        // The 7-point Laplacian with every third x-coupling cut (both ways): rows without
-        // their i − 1 or i + 1 entry between rows that have them.
+    /// The 7-point Laplacian on a 5³ box with every third x-coupling cut (both ways): an SPD
+    /// matrix whose rows without their i − 1 or i + 1 entry lie between rows that have them.
+    fn cut_laplacian() -> CsrMatrix {
         let full = poisson(5);
         let rows: Vec<Vec<(usize, f64)>> = (0..full.nrows)
             .map(|i| {
@@ -389,7 +383,17 @@ mod tests {
                 c.iter().zip(v).filter(|(j, _)| !cut(**j)).map(|(j, x)| (*j, *x)).collect()
             })
             .collect();
-        let a = CsrMatrix::from_rows(full.ncols, rows);
+        CsrMatrix::from_rows(full.ncols, rows)
+    }
+
+    /// `apply` is the forward solve with the unit lower factor, then the backward solve with
+    /// the upper one, as textbook loops over the stored factors (rows in index order, each
+    /// row's entries in column order): the same bits, though the sweeps visit the rows level
+    /// by level (on this matrix, rows that store their i ± 1 neighbour and rows that do not,
+    /// the levels are not the index order).
+    #[test]
+    fn apply_is_the_two_triangular_solves() {
+        let a = cut_laplacian();
         let n = a.nrows;
         let has = |i: usize, j: usize| a.row(i).0.contains(&j);
         assert!((1..n).any(|i| has(i, i - 1)) && (1..n).any(|i| !has(i, i - 1)));
@@ -425,17 +429,7 @@ mod tests {
     /// checked).
     #[test]
     fn ic0_apply_is_the_two_triangular_solves() {
-        // An SPD matrix with rows that couple to their i − 1 neighbour and rows that do not:
-        // the 7-point Laplacian with every third x-coupling cut (both ways).
-        let full = poisson(5);
-        let rows: Vec<Vec<(usize, f64)>> = (0..full.nrows)
-            .map(|i| {
-                let (c, v) = full.row(i);
-                let cut = |j: usize| (i.max(j) % 3 == 0) && i.abs_diff(j) == 1;
-                c.iter().zip(v).filter(|(j, _)| !cut(**j)).map(|(j, x)| (*j, *x)).collect()
-            })
-            .collect();
-        let a = CsrMatrix::from_rows(full.ncols, rows);
+        let a = cut_laplacian();
         let n = a.nrows;
         let m = Ic0::new(&a).unwrap();
         assert!(m.lower.rows.windows(2).any(|w| w[0] > w[1]) && m.upper.rows.windows(2).any(|w| w[0] < w[1]));
