@@ -269,26 +269,15 @@ impl Ic0 {
         let pivot = |i: usize| l.vals[l.row_ptr[i + 1] - 1];
         let entries: Vec<(u32, f64)> = l.col_idx.iter().zip(&l.vals).map(|(&c, &v)| (c as u32, v)).collect();
         let lower = Sweep::new(n, 0..n, |i| l.row_ptr[i]..l.row_ptr[i + 1] - 1, &entries, Last::Div, pivot);
-        // `Lᵀ` by rows: row j gets (i, l_ij) for every i > j, the rows i visited from the last.
-        let mut tptr = vec![0usize; n + 1];
-        for i in 0..n {
-            for &j in &l.col_idx[l.row_ptr[i]..l.row_ptr[i + 1] - 1] {
-                tptr[j + 1] += 1;
-            }
-        }
+        // `Lᵀ` by rows ([`CsrMatrix::transpose`]: row j holds (i, l_ij) for i ≥ j, in
+        // increasing i), each row reversed: its entries from the largest i, the pivot last.
+        let lt = l.transpose();
+        let mut transposed = Vec::with_capacity(lt.nnz());
         for j in 0..n {
-            tptr[j + 1] += tptr[j];
+            let (c, v) = lt.row(j);
+            transposed.extend(c.iter().zip(v).rev().map(|(&i, &x)| (i as u32, x)));
         }
-        let mut next = tptr.clone();
-        let mut transposed = vec![(0u32, 0.0f64); tptr[n]];
-        for i in (0..n).rev() {
-            for p in l.row_ptr[i]..l.row_ptr[i + 1] - 1 {
-                let j = l.col_idx[p];
-                transposed[next[j]] = (i as u32, l.vals[p]);
-                next[j] += 1;
-            }
-        }
-        let upper = Sweep::new(n, (0..n).rev(), |j| tptr[j]..tptr[j + 1], &transposed, Last::Div, pivot);
+        let upper = Sweep::new(n, (0..n).rev(), |j| lt.row_ptr[j]..lt.row_ptr[j + 1] - 1, &transposed, Last::Div, pivot);
         Ok(Ic0 { n, lower, upper })
     }
 
