@@ -7,10 +7,9 @@ use crate::error::SolveError;
 /// fill-in moved to the diagonal.
 ///
 /// The factors are stored compactly for the (serial) triangular solves: u32 column indices,
-/// f32 off-diagonal values, f64 inverse pivots. The
-/// preconditioner only has to approximate `A⁻¹`; the Krylov solver works with the exact
-/// f64 matrix and checks the true residual, so this changes iteration counts at most, never
-/// the accuracy of an accepted solution.
+/// f32 off-diagonal values, f64 inverse pivots. The preconditioner only has to approximate
+/// `A⁻¹`; the Krylov solver works with the exact f64 matrix and checks the true residual, so
+/// this changes iteration counts at most, never the accuracy of an accepted solution.
 ///
 /// Each solve visits the rows level by level (`Sweep`), not in index order: in index order
 /// every row waits for the one before it (its x-neighbour), so the solve is one chain of
@@ -20,7 +19,6 @@ use crate::error::SolveError;
 /// is the same bits as the solve in index order (`tests::apply_is_the_two_triangular_solves`).
 #[derive(Clone, Debug)]
 pub struct Ilu0 {
-    n: usize,
     /// The forward solve with `L`'s strictly lower part.
     lower: Sweep<f32>,
     /// The backward solve with `U`'s strictly upper part and the inverse pivots.
@@ -182,12 +180,13 @@ impl Ilu0 {
         let entries: Vec<(u32, f32)> = lu.col_idx.iter().zip(&lu.vals).map(|(&c, &v)| (c as u32, v as f32)).collect();
         let lower = Sweep::new(n, 0..n, |i| lu.row_ptr[i]..diag[i], &entries, Last::None, |_| 1.0);
         let upper = Sweep::new(n, (0..n).rev(), |i| diag[i] + 1..lu.row_ptr[i + 1], &entries, Last::Mul, |i| 1.0 / lu.vals[diag[i]]);
-        Ok(Ilu0 { n, lower, upper })
+        Ok(Ilu0 { lower, upper })
     }
 
     /// `x ← U⁻¹ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
-        assert_eq!(x.len(), self.n, "ILU(0): a vector of {} for {} rows", x.len(), self.n);
+        let n = self.lower.rows.len();
+        assert_eq!(x.len(), n, "ILU(0): a vector of {} for {n} rows", x.len());
         self.lower.run(x);
         self.upper.run(x);
     }
@@ -202,7 +201,6 @@ impl Ilu0 {
 /// (`tests::ic0_apply_is_the_two_triangular_solves`).
 #[derive(Clone, Debug)]
 pub struct Ic0 {
-    n: usize,
     /// `L y = x`: each row's strictly lower entries, divided by its pivot.
     lower: Sweep<f64>,
     /// `Lᵀ x = y`: each row of `Lᵀ`'s strictly upper entries (`l_ij`, `i > j`, from the
@@ -278,12 +276,13 @@ impl Ic0 {
             transposed.extend(c.iter().zip(v).rev().map(|(&i, &x)| (i as u32, x)));
         }
         let upper = Sweep::new(n, (0..n).rev(), |j| lt.row_ptr[j]..lt.row_ptr[j + 1] - 1, &transposed, Last::Div, pivot);
-        Ok(Ic0 { n, lower, upper })
+        Ok(Ic0 { lower, upper })
     }
 
     /// `x ← L⁻ᵀ L⁻¹ x`.
     pub fn apply(&self, x: &mut [f64]) {
-        assert_eq!(x.len(), self.n, "IC(0): a vector of {} for {} rows", x.len(), self.n);
+        let n = self.lower.rows.len();
+        assert_eq!(x.len(), n, "IC(0): a vector of {} for {n} rows", x.len());
         self.lower.run(x);
         self.upper.run(x);
     }
