@@ -122,7 +122,7 @@ fn a_column_at_rest_stays_at_rest_with_hydrostatic_pressure() {
 /// consistent method and with a tensor. A cold start takes the full count each step, so the
 /// bound is the warm start's doing (a guess off by a scale, or read from the wrong cells,
 /// breaks it). On the published scenes, whose pressure changes from step to step, it saves
-/// little (README "Solvers").
+/// little (docs/performance-log.md, "Solvers", 2026-12-25, session 35).
 #[test]
 fn the_warm_start_solves_a_column_at_rest_at_once() {
     let diag = "[[tensors]]\nkind = \"uniform\"\ntensor = { eigenvalues = [0.5, 0.8, 0.25], e1 = [1.0, 0.0, 0.0], e2 = [0.0, 1.0, 0.0] }";

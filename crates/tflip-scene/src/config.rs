@@ -436,7 +436,7 @@ impl Scene {
 
 /// The ranges a scene must fall in. Every bound is stated in the error that enforces it;
 /// they keep runs finite, their numbers representable and their memory known before anything
-/// is allocated (README "Scene files").
+/// is allocated (README "Limits every scene must respect").
 pub mod limits {
     /// Cell side, m.
     pub const H: (f64, f64) = (1e-6, 1e3);
