@@ -3,6 +3,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod bench;
+mod bench_machine;
 mod bench_step;
 mod bench_system;
 mod export_cmd;
@@ -30,6 +31,8 @@ enum Command {
     BenchStep(bench_step::BenchStepArgs),
     /// Solve systems written by export-system with tflip's solvers and PyAMG, side by side.
     BenchSystem(bench_system::BenchSystemArgs),
+    /// What every further thread gives on this machine: memory probes on one thread and on all of rayon's.
+    BenchMachine(bench_machine::BenchMachineArgs),
     /// Write the T-Poisson system of one step (Matrix Market matrix and rhs, unknown → cell).
     ExportSystem(export_cmd::ExportArgs),
     /// Run a scene: VTK output per frame, a .pvd index, per-step CSV metrics.
@@ -100,6 +103,7 @@ fn dispatch(command: Command) -> Result<(), String> {
         Command::Mask(a) => mask_cmd::run(a),
         Command::BenchProjection(a) => bench::run(a),
         Command::BenchStep(a) => bench_step::run(a),
+        Command::BenchMachine(a) => bench_machine::run(a),
         Command::ExportSystem(a) => export_cmd::run(a),
         Command::BenchSystem(a) => bench_system::run(a),
         Command::Run(a) => run_cmd::run(a),

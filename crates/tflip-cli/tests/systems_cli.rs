@@ -1,4 +1,4 @@
-//! `tflip export-system`, `tflip bench-system` and `tflip bench-step` end to end.
+//! `tflip export-system`, `tflip bench-system`, `tflip bench-step` and `tflip bench-machine` end to end.
 use std::process::Command;
 
 fn tflip(args: &[&str]) -> (bool, String, String) {
@@ -101,4 +101,26 @@ fn bench_step_scaling_times_the_same_steps_on_one_and_two_threads() {
     assert!(!ok && err.contains("--rounds must be at least 1"), "{err}");
     let (ok, _, err) = tflip(&["bench-step", SCENE, "--steps", "1", "--rounds", "2"]);
     assert!(!ok && err.contains("--scaling"), "--rounds without --scaling: {err}");
+}
+
+/// `bench-machine` times every probe on one thread and on all of the pool's, and its ratio is
+/// the threads' throughput over one thread's (`threads × t₁ / t_all`, from the printed times).
+#[test]
+fn bench_machine_prints_each_probe_on_one_and_all_threads() {
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_tflip")).args(["bench-machine", "--rounds", "1"]).env("RAYON_NUM_THREADS", "2").output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{stderr}");
+    assert!(stdout.contains("2 rayon threads"), "{stdout}");
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ") && !l.starts_with("| probe")).collect();
+    assert_eq!(rows.len(), 5, "{stdout}");
+    let ms = |cell: &str| -> f64 { cell.trim().split(" ms").next().unwrap().parse().unwrap() };
+    for row in rows {
+        let c: Vec<&str> = row.split('|').collect();
+        let (one, all, ratio): (f64, f64, f64) = (ms(c[3]), ms(c[4]), c[5].trim().parse().unwrap());
+        assert!(one > 0.0 && all > 0.0, "{row}");
+        assert!((ratio - 2.0 * one / all).abs() <= 0.01 * ratio + 0.01, "{row}");
+    }
+    let (ok, _, err) = tflip(&["bench-machine", "--rounds", "0"]);
+    assert!(!ok && err.contains("--rounds must be at least 1"), "{err}");
 }
