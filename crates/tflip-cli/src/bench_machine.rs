@@ -8,7 +8,8 @@
 //! where a shared resource (memory, a shared cache, the host) was already saturated by one.
 //! Nothing here touches the simulator; it tells which of the step's parallel stages can
 //! scale here at all (the particle transfers and the triangular solves read and write far
-//! beyond a core's own cache).
+//! beyond a core's own cache). The probes' data take about 121 MiB per thread (printed in
+//! the header), allocated before any timing.
 use clap::Args;
 use std::time::Instant;
 
@@ -147,10 +148,12 @@ pub fn run(a: BenchMachineArgs) -> Result<(), String> {
             work: Box::new(|_| multiply_add(ROUNDS)),
         },
     ];
+    let bytes = 8 * (STREAM + FAR + NEAR) + 4 * (2 * READS + CHASE);
     println!(
-        "# tflip bench-machine: {}, {threads} rayon threads, the minimum of {} alternated rounds",
+        "# tflip bench-machine: {}, {threads} rayon threads, the minimum of {} alternated rounds, {} MiB of data a thread",
         tflip_harness::machine::description(),
-        a.rounds
+        a.rounds,
+        bytes >> 20
     );
     println!("| probe | per thread | one thread | {threads} threads, each the same work | throughput {threads} / 1 |");
     println!("|---|---|---|---|---|");
