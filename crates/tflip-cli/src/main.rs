@@ -59,6 +59,24 @@ enum Command {
     DesignLayer(harness_cmd::DesignArgs),
 }
 
+/// A print to a closed pipe (`tflip table1 | head`) ends the process quietly, by SIGPIPE, as
+/// it ends other Unix tools. Rust starts programs with SIGPIPE ignored, so without this such a
+/// print fails and `println!` panics with a backtrace hint. Files are unaffected: each is
+/// written under a temporary name and renamed when complete, so a run ended this way leaves
+/// complete files or temporary ones, never a partial file under its final name.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn default_sigpipe() {
+    // SAFETY: called first in `main`, before any thread is started; it only restores the
+    // default disposition of one signal.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// Other platforms: Rust's default (a print to a closed pipe is an error).
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn default_sigpipe() {}
+
 /// `TFLIP_SIMD=baseline` runs the particle kernels' baseline build on a CPU with AVX2 (the
 /// same bits; for measuring the two with one binary); unset or `auto` is the default.
 fn simd_setting() -> Result<(), String> {
@@ -73,6 +91,7 @@ fn simd_setting() -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    default_sigpipe();
     let cli = Cli::parse();
     if let Err(e) = memory::keep_freed_memory().and_then(|_| simd_setting()) {
         eprintln!("tflip: error: {e}");

@@ -169,3 +169,24 @@ fn mutated_tensor_files_give_weights_or_errors_never_crashes() {
     assert!(ok_n > 0 && err_n > 0, "both outcomes expected: {ok_n} / {err_n}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `tflip mask | head -0`: a print to a closed pipe ends the process by SIGPIPE, quietly, as
+/// other Unix tools end; it must not panic (Rust's default ignores SIGPIPE, so `println!`
+/// would fail and panic, exit 101). The pipe's read end is closed before the process starts,
+/// so its first print finds it closed, with no race.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[test]
+fn a_print_to_a_closed_pipe_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_tflip"))
+        .args(["mask", "--method", "face-edge", "--eigenvalues", "1,1,1"])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.signal(), Some(13), "ended by SIGPIPE, not {:?}: {err}", out.status);
+}
