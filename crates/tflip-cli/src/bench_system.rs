@@ -86,6 +86,16 @@ pub fn read_vector(path: &Path) -> Result<Vec<f64>, String> {
 
 pub fn run(a: BenchSystemArgs) -> Result<(), String> {
     let repeat = a.repeat as usize;
+    // A folder that is not an export fails before the table starts (a malformed file in one
+    // still fails when it is read, after the systems before it).
+    for d in &a.dirs {
+        for f in ["matrix.mtx", "rhs.mtx"] {
+            let p = d.join(f);
+            if !p.is_file() {
+                return Err(format!("{}: no such file (bench-system reads the folders `tflip export-system` writes)", p.display()));
+            }
+        }
+    }
     println!(
         "# tflip bench-system: {}, {} rayon threads, rtol {:e}, {}",
         tflip_harness::machine::description(),

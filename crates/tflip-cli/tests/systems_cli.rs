@@ -58,8 +58,9 @@ fn export_and_bench_report_bad_input() {
     assert!(!ok && err.contains("--step must be at least 1"), "{err}");
     let empty = std::env::temp_dir().join(format!("tflip-empty-{}", std::process::id()));
     std::fs::create_dir_all(&empty).unwrap();
-    let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap()]);
-    assert!(!ok && err.contains("matrix.mtx"), "{err}");
+    let (ok, out, err) = tflip(&["bench-system", empty.to_str().unwrap()]);
+    assert!(!ok && err.contains("matrix.mtx: no such file"), "{err}");
+    assert!(out.is_empty(), "a folder that is not an export fails before the table: {out}");
     let (ok, _, err) = tflip(&["bench-system", empty.to_str().unwrap(), "--repeat", "0"]);
     assert!(!ok && err.contains("invalid value '0' for '--repeat"), "{err}");
     std::fs::write(empty.join("matrix.mtx"), "%%MatrixMarket matrix coordinate real general\n2 2 3\n1 1 1.0\n").unwrap();
