@@ -28,7 +28,38 @@ fn compressor_name(c: Compression) -> Option<&'static str> {
     }
 }
 
-fn compress_block(c: Compression, b: &[u8]) -> Result<Vec<u8>, String> {
+/// Bytes per value of a VTK type name tflip writes.
+fn type_width(ty: &str) -> usize {
+    match ty {
+        "UInt8" => 1,
+        "Float32" | "Int32" => 4,
+        _ => 8,
+    }
+}
+
+/// The LZMA2 stream encoder for a block of `width`-byte values: preset 0, and for values wider
+/// than a byte the literal coder's context taken from the byte's position in its value
+/// instead of the previous byte (`lc = 0`, `lp = pb = log2 width`, within LZMA2's
+/// `lc + lp ≤ 4`): a float's bytes differ in kind by position (sign and exponent, then ever
+/// noisier mantissa bytes). On the 5.3 scene's particle arrays (`f32` positions and
+/// velocities) that is 4–7 % fewer bytes than preset 0 alone in the same time. A byte array
+/// keeps preset 0 as it is. Any xz decoder reads either (VTK's and meshio's in
+/// `tests/output.rs`).
+fn lzma_stream(width: usize) -> Result<xz2::stream::Stream, String> {
+    use xz2::stream::{Check, Filters, LzmaOptions, Stream};
+    let e = |e: xz2::stream::Error| format!("LZMA encoder: {e}");
+    if width == 1 {
+        return Stream::new_easy_encoder(0, Check::Crc64).map_err(e);
+    }
+    let bits = width.trailing_zeros().min(4);
+    let mut opts = LzmaOptions::new_preset(0).map_err(e)?;
+    opts.literal_context_bits(0).literal_position_bits(bits).position_bits(bits);
+    let mut filters = Filters::new();
+    filters.lzma2(&opts);
+    Stream::new_stream_encoder(&filters, Check::Crc64).map_err(e)
+}
+
+fn compress_block(c: Compression, b: &[u8], width: usize) -> Result<Vec<u8>, String> {
     let io = |e: std::io::Error| e.to_string();
     match c {
         Compression::None => Ok(b.to_vec()),
@@ -39,9 +70,10 @@ fn compress_block(c: Compression, b: &[u8]) -> Result<Vec<u8>, String> {
             e.finish().map_err(io)
         }
         Compression::Lz4 => Ok(lz4_flex::block::compress(b)),
-        // Preset 0: on the 5.3 scene's frames the size of presets 1–3 in 60 % of preset 1's time.
+        // Preset 0: on the 5.3 scene's frames the size of presets 1–3 in 60 % of preset 1's
+        // time; its literal coder set for the values' width (`lzma_stream`).
         Compression::Lzma => {
-            let mut e = xz2::write::XzEncoder::new(Vec::with_capacity(b.len() / 2), 0);
+            let mut e = xz2::write::XzEncoder::new_stream(Vec::with_capacity(b.len() / 2), lzma_stream(width)?);
             e.write_all(b).map_err(io)?;
             e.finish().map_err(io)
         }
@@ -91,17 +123,19 @@ fn typed_bytes(v: &Values, p: Precision) -> (&'static str, Vec<u8>) {
 /// The appended bytes of each array: its `UInt64` header and its (compressed) blocks. The
 /// blocks of all of a file's arrays are compressed in one parallel pass; the bytes do not
 /// depend on the thread count.
-fn encode_all(raws: &[&[u8]], c: Compression) -> Result<Vec<Vec<u8>>, String> {
+fn encode_all(raws: &[(&[u8], usize)], c: Compression) -> Result<Vec<Vec<u8>>, String> {
     let le = |v: u64| v.to_le_bytes();
     if c == Compression::None {
-        return Ok(raws.iter().map(|raw| [&le(raw.len() as u64)[..], raw].concat()).collect());
+        return Ok(raws.iter().map(|(raw, _)| [&le(raw.len() as u64)[..], raw].concat()).collect());
     }
-    let blocks: Vec<(usize, &[u8])> = raws.iter().enumerate().flat_map(|(i, raw)| raw.chunks(BLOCK).map(move |b| (i, b))).collect();
-    let packed: Vec<(usize, Vec<u8>)> = blocks.par_iter().map(|&(i, b)| Ok((i, compress_block(c, b)?))).collect::<Result<_, String>>()?;
+    let blocks: Vec<(usize, &[u8], usize)> =
+        raws.iter().enumerate().flat_map(|(i, &(raw, width))| raw.chunks(BLOCK).map(move |b| (i, b, width))).collect();
+    let packed: Vec<(usize, Vec<u8>)> =
+        blocks.par_iter().map(|&(i, b, width)| Ok((i, compress_block(c, b, width)?))).collect::<Result<_, String>>()?;
     Ok(raws
         .iter()
         .enumerate()
-        .map(|(i, raw)| {
+        .map(|(i, (raw, _))| {
             let mine: Vec<&Vec<u8>> = packed.iter().filter(|p| p.0 == i).map(|p| &p.1).collect();
             let mut out = Vec::with_capacity(24 + 8 * mine.len() + mine.iter().map(|b| b.len()).sum::<usize>());
             out.extend_from_slice(&le(mine.len() as u64));
@@ -179,7 +213,10 @@ pub(crate) fn write(content: &Content, enc: Encoding) -> Result<Vec<u8>, String>
             text(&mut parts, "      </CellData>\n    </Piece>\n  </ImageData>\n".into());
         }
     }
-    let raws: Vec<&[u8]> = parts.iter().filter_map(|p| if let Part::Array { raw, .. } = p { Some(raw.as_slice()) } else { None }).collect();
+    let raws: Vec<(&[u8], usize)> = parts
+        .iter()
+        .filter_map(|p| if let Part::Array { raw, ty, .. } = p { Some((raw.as_slice(), type_width(ty))) } else { None })
+        .collect();
     let encoded = encode_all(&raws, enc.compression)?;
     let mut head = String::new();
     let mut offset = 0;
@@ -364,5 +401,37 @@ impl RawFile {
             out.extend(decompress_block(self.compression, &self.data[start..start + len], size)?);
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A block of `f32` positions (particles jittered in their cells, walked cell by cell as
+    /// a sorted frame holds them) takes fewer bytes through the width-aware LZMA encoder than
+    /// through preset 0 alone, and both decode to the input. Fails if the encoder for 4-byte
+    /// values is made the byte arrays' one.
+    #[test]
+    fn float_blocks_compress_with_the_literal_coder_set_for_their_width() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let raw: Vec<u8> = (0..BLOCK / 12)
+            .flat_map(|i| {
+                let cell = [i / 8 % 30, i / 240 % 30, i / 7200];
+                [0, 1, 2].map(|d| ((cell[d] as f64 + uniform()) / 30.0) as f32)
+            })
+            .flat_map(f32::to_le_bytes)
+            .collect();
+        let wide = compress_block(Compression::Lzma, &raw, 4).unwrap();
+        let plain = compress_block(Compression::Lzma, &raw, 1).unwrap();
+        assert_eq!(decompress_block(Compression::Lzma, &wide, raw.len()).unwrap(), raw);
+        assert_eq!(decompress_block(Compression::Lzma, &plain, raw.len()).unwrap(), raw);
+        assert!(wide.len() * 100 < plain.len() * 98, "{} bytes against preset 0's {}", wide.len(), plain.len());
     }
 }
