@@ -30,17 +30,10 @@ struct Probe<'a> {
     work: Box<dyn Fn(usize) -> f64 + Sync + 'a>,
 }
 
-/// `n` pseudo-random indices below `m` (xorshift64 from `seed`: the same every run).
+/// `n` pseudo-random indices below `m` (the simulator's seeded generator: the same every run).
 fn indices(n: usize, m: usize, seed: u64) -> Vec<u32> {
-    let mut x = seed | 1;
-    (0..n)
-        .map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x % m as u64) as u32
-        })
-        .collect()
+    let mut rng = tflip_sim::rng::Rng::new(seed);
+    (0..n).map(|_| (rng.next_u64() % m as u64) as u32).collect()
 }
 
 /// A single cycle through `0..n` in a pseudo-random order: `next[i]` is the element after

@@ -28,15 +28,6 @@ fn compressor_name(c: Compression) -> Option<&'static str> {
     }
 }
 
-/// Bytes per value of a VTK type name tflip writes.
-fn type_width(ty: &str) -> usize {
-    match ty {
-        "UInt8" => 1,
-        "Float32" | "Int32" => 4,
-        _ => 8,
-    }
-}
-
 /// The LZMA2 stream encoder for a block of `width`-byte values: preset 0, and for values wider
 /// than a byte the literal coder's context taken from the byte's position in its value
 /// instead of the previous byte (`lc = 0`, `lp = pb = log2 width`, within LZMA2's
@@ -104,19 +95,19 @@ fn decompress_block(c: Compression, b: &[u8], size: usize) -> Result<Vec<u8>, St
     Ok(out)
 }
 
-/// An array's bytes and VTK type name.
-fn typed_bytes(v: &Values, p: Precision) -> (&'static str, Vec<u8>) {
+/// An array's VTK type name, bytes per value and bytes.
+fn typed_bytes(v: &Values, p: Precision) -> (&'static str, usize, Vec<u8>) {
     match v {
         Values::Real(x) => match p {
-            Precision::F32 => ("Float32", x.iter().flat_map(|&a| (a as f32).to_le_bytes()).collect()),
-            Precision::F64 => ("Float64", x.iter().flat_map(|&a| a.to_le_bytes()).collect()),
+            Precision::F32 => ("Float32", 4, x.iter().flat_map(|&a| (a as f32).to_le_bytes()).collect()),
+            Precision::F64 => ("Float64", 8, x.iter().flat_map(|&a| a.to_le_bytes()).collect()),
         },
-        Values::Bytes(b) => ("UInt8", b.clone()),
+        Values::Bytes(b) => ("UInt8", 1, b.clone()),
         // Cell indices in 32 bits while they fit (half the bytes of VTK's default Int64).
         Values::Index(i) if i.iter().all(|&k| k <= i32::MAX as u64) => {
-            ("Int32", i.iter().flat_map(|&k| (k as i32).to_le_bytes()).collect())
+            ("Int32", 4, i.iter().flat_map(|&k| (k as i32).to_le_bytes()).collect())
         }
-        Values::Index(i) => ("Int64", i.iter().flat_map(|&k| (k as i64).to_le_bytes()).collect()),
+        Values::Index(i) => ("Int64", 8, i.iter().flat_map(|&k| (k as i64).to_le_bytes()).collect()),
     }
 }
 
@@ -155,7 +146,7 @@ fn encode_all(raws: &[(&[u8], usize)], c: Compression) -> Result<Vec<Vec<u8>>, S
 /// The header text around the arrays, and the arrays in the order they appear.
 enum Part {
     Text(String),
-    Array { name: &'static str, comps: usize, ty: &'static str, raw: Vec<u8> },
+    Array { name: &'static str, comps: usize, ty: &'static str, width: usize, raw: Vec<u8> },
 }
 
 /// The file's bytes.
@@ -163,8 +154,8 @@ pub(crate) fn write(content: &Content, enc: Encoding) -> Result<Vec<u8>, String>
     let mut parts = Vec::new();
     let text = |parts: &mut Vec<Part>, s: String| parts.push(Part::Text(s));
     let array = |parts: &mut Vec<Part>, a: &Array| {
-        let (ty, raw) = typed_bytes(&a.values, enc.precision);
-        parts.push(Part::Array { name: a.name, comps: a.comps, ty, raw });
+        let (ty, width, raw) = typed_bytes(&a.values, enc.precision);
+        parts.push(Part::Array { name: a.name, comps: a.comps, ty, width, raw });
     };
     let kind = match content {
         Content::Particles { .. } => "UnstructuredGrid",
@@ -213,10 +204,8 @@ pub(crate) fn write(content: &Content, enc: Encoding) -> Result<Vec<u8>, String>
             text(&mut parts, "      </CellData>\n    </Piece>\n  </ImageData>\n".into());
         }
     }
-    let raws: Vec<(&[u8], usize)> = parts
-        .iter()
-        .filter_map(|p| if let Part::Array { raw, ty, .. } = p { Some((raw.as_slice(), type_width(ty))) } else { None })
-        .collect();
+    let raws: Vec<(&[u8], usize)> =
+        parts.iter().filter_map(|p| if let Part::Array { raw, width, .. } = p { Some((raw.as_slice(), *width)) } else { None }).collect();
     let encoded = encode_all(&raws, enc.compression)?;
     let mut head = String::new();
     let mut offset = 0;
@@ -414,17 +403,11 @@ mod tests {
     /// values is made the byte arrays' one.
     #[test]
     fn float_blocks_compress_with_the_literal_coder_set_for_their_width() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = tflip_sim::rng::Rng::new(0x9e37_79b9_7f4a_7c15);
         let raw: Vec<u8> = (0..BLOCK / 12)
             .flat_map(|i| {
                 let cell = [i / 8 % 30, i / 240 % 30, i / 7200];
-                [0, 1, 2].map(|d| ((cell[d] as f64 + uniform()) / 30.0) as f32)
+                [0, 1, 2].map(|d| ((cell[d] as f64 + rng.uniform()) / 30.0) as f32)
             })
             .flat_map(f32::to_le_bytes)
             .collect();
