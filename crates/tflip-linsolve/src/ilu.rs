@@ -1,12 +1,13 @@
 //! Incomplete factorizations on the matrix's own sparsity pattern.
 use crate::csr::CsrMatrix;
 use crate::error::SolveError;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// ILU(0): `A ≈ L U` with `L` unit lower and `U` upper triangular on the pattern of `A`
 /// (IKJ elimination in f64) — or MILU(0) ([`Ilu0::modified`]), the same with the dropped
 /// fill-in moved to the diagonal.
 ///
-/// The factors are stored compactly for the (serial) triangular solves: u32 column indices,
+/// The factors are stored compactly for the triangular solves: u32 column indices,
 /// f32 off-diagonal values, f64 inverse pivots. The preconditioner only has to approximate
 /// `A⁻¹`; the Krylov solver works with the exact f64 matrix and checks the true residual, so
 /// this changes iteration counts at most, never the accuracy of an accepted solution.
@@ -17,6 +18,11 @@ use crate::error::SolveError;
 /// depends on another, and the core computes many rows at once. Every row is computed
 /// with the same operations in the same order from the same, final, values, so the result
 /// is the same bits as the solve in index order (`tests::apply_is_the_two_triangular_solves`).
+/// A level of at least 4,096 entries (`SPLIT_ENTRIES`: the 64³ boxes' middle levels; none
+/// of the simulator's 30³–64³ scenes' systems has one) is cut between the threads of the
+/// rayon pool, each part computed by one thread once the levels before it are done: still each
+/// row from the same final values by the same operations, so the same bits for any thread
+/// count (`tests::split_sweeps_are_the_serial_ones_for_any_thread_count`).
 #[derive(Clone, Debug)]
 pub struct Ilu0 {
     /// The forward solve with `L`'s strictly lower part.
@@ -38,7 +44,34 @@ struct Sweep<V> {
     entries: Vec<(u32, V)>,
     op: Last,
     diag: Vec<f64>,
+    /// Where each level's rows start in `rows` (and, last, `rows.len()`).
+    level_start: Vec<u32>,
+    /// The largest level's entries plus rows (what [`SPLIT_ENTRIES`] is compared with).
+    max_level_work: usize,
 }
+
+/// A level is split between threads when its rows hold at least this many entries (a
+/// row counts one more, for its value and its own entry): below it, the hand-over between
+/// two threads costs about what the half level would save (docs/performance-log.md,
+/// "Solvers", 2026-12-25, session 40).
+const SPLIT_ENTRIES: usize = 4096;
+
+/// A run of rows `lo..hi` (positions in the sweep's order) that one thread computes in
+/// order, after the first `gate` chunks of the plan are done: a part of a split level, or a
+/// run of whole levels that are not split.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Chunk {
+    lo: usize,
+    hi: usize,
+    gate: usize,
+}
+
+/// `x` for the threads of a split sweep: each writes only the rows of its chunks, and reads
+/// only rows of earlier levels, which the plan's gates order before it.
+struct SharedX(*mut f64);
+// SAFETY: see `Sweep::run_with`: writes are to disjoint rows, and every read of a row
+// written by another thread happens after that thread's release of the chunk (the gates).
+unsafe impl Sync for SharedX {}
 
 /// A sweep row's last operation, after its subtractions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,7 +84,7 @@ enum Last {
     Div,
 }
 
-impl<V: Copy + Into<f64>> Sweep<V> {
+impl<V: Copy + Into<f64> + Sync> Sweep<V> {
     /// The sweep over the rows `order` yields (index order for a lower triangle, reverse
     /// index order for an upper one), row `i` reading the entries `all[of(i)]` and, unless
     /// `op` is [`Last::None`], the value `diag(i)`: each row's level from the levels of the
@@ -78,6 +111,7 @@ impl<V: Copy + Into<f64>> Sweep<V> {
         for l in 0..levels {
             start[l + 1] += start[l];
         }
+        let level_start: Vec<u32> = start.iter().map(|&k| k as u32).collect();
         let mut rows = vec![0u32; n];
         for i in order {
             let l = level[i] as usize;
@@ -92,40 +126,153 @@ impl<V: Copy + Into<f64>> Sweep<V> {
             ptr.push(entries.len() as u32);
         }
         let diag = if op == Last::None { Vec::new() } else { rows.iter().map(|&i| diag(i as usize)).collect() };
-        Sweep { rows, ptr, entries, op, diag }
+        let mut sweep = Sweep { rows, ptr, entries, op, diag, level_start, max_level_work: 0 };
+        sweep.max_level_work = sweep.level_start.windows(2).map(|l| sweep.level_work(l[0] as usize, l[1] as usize)).max().unwrap_or(0);
+        sweep
+    }
+
+    /// The entries plus rows of the rows at positions `a..b` of the sweep's order.
+    fn level_work(&self, a: usize, b: usize) -> usize {
+        (self.ptr[b] - self.ptr[a]) as usize + (b - a)
     }
 
     /// `x_i ← (x_i − Σ_j v_ij x_j)`, then times or divided by `d_i` ([`Last`]), for the rows in
-    /// the sweep's order.
+    /// the sweep's order; on the threads of the current rayon pool where its levels are large
+    /// enough to split ([`SPLIT_ENTRIES`]).
     fn run(&self, x: &mut [f64]) {
+        self.run_split(x, rayon::current_num_threads(), SPLIT_ENTRIES)
+    }
+
+    /// [`Self::run`] with each level of at least `split` entries cut into `threads` parts.
+    fn run_split(&self, x: &mut [f64], threads: usize, split: usize) {
         // SAFETY (the three reads of `diag`): for `Mul` and `Div`, `diag` has an entry per
         // row of the sweep (made in `Sweep::new`).
         match self.op {
-            Last::None => self.run_with(x, |s, _| s),
-            Last::Mul => self.run_with(x, |s, k| s * unsafe { *self.diag.get_unchecked(k) }),
-            Last::Div => self.run_with(x, |s, k| s / unsafe { *self.diag.get_unchecked(k) }),
+            Last::None => self.run_with(x, threads, split, |s, _| s),
+            Last::Mul => self.run_with(x, threads, split, |s, k| s * unsafe { *self.diag.get_unchecked(k) }),
+            Last::Div => self.run_with(x, threads, split, |s, k| s / unsafe { *self.diag.get_unchecked(k) }),
         }
     }
 
-    #[inline(always)]
-    fn run_with(&self, x: &mut [f64], last: impl Fn(f64, usize) -> f64) {
-        assert_eq!(x.len(), self.rows.len(), "a triangular sweep of {} rows on a vector of {}", self.rows.len(), x.len());
-        // SAFETY: every row is below n = x.len() (`rows` is a permutation of 0..n, made in
-        // `Sweep::new`; asserted above), so is every column (checked by the callers before
-        // the sweeps are made), and `ptr` lies within `entries` (made with it); the fields
-        // are private and never changed. The solves are serial and this is their innermost
-        // loop.
-        unsafe {
-            for k in 0..self.rows.len() {
-                let i = *self.rows.get_unchecked(k) as usize;
-                let (lo, hi) = (*self.ptr.get_unchecked(k) as usize, *self.ptr.get_unchecked(k + 1) as usize);
-                let mut s = *x.get_unchecked(i);
-                for &(c, v) in self.entries.get_unchecked(lo..hi) {
-                    s -= v.into() * *x.get_unchecked(c as usize);
+    /// The chunks the rows are computed in, in the sweep's order. A level of at least
+    /// `split` entries is cut into up to `threads` parts of about equal entries, each gated
+    /// on everything before the level; a run of consecutive smaller levels is one chunk,
+    /// gated on everything before it. One chunk means the sweep runs on one thread.
+    fn plan(&self, threads: usize, split: usize) -> Vec<Chunk> {
+        let work = |a: usize, b: usize| self.level_work(a, b);
+        let mut chunks = Vec::new();
+        let mut run: Option<usize> = None;
+        for l in self.level_start.windows(2) {
+            let (a, b) = (l[0] as usize, l[1] as usize);
+            let w = work(a, b);
+            if threads < 2 || w < split {
+                run.get_or_insert(a);
+                continue;
+            }
+            if let Some(lo) = run.take() {
+                chunks.push(Chunk { lo, hi: a, gate: chunks.len() });
+            }
+            let gate = chunks.len();
+            let parts = threads.min(b - a);
+            let mut lo = a;
+            for p in 1..=parts {
+                // The first row at which the level's work reaches p / parts of it.
+                let hi = if p == parts { b } else { first_at_least(a, b, |k| work(a, k) * parts >= w * p) };
+                if hi > lo {
+                    chunks.push(Chunk { lo, hi, gate });
+                    lo = hi;
                 }
-                *x.get_unchecked_mut(i) = last(s, k);
             }
         }
+        if let Some(lo) = run {
+            chunks.push(Chunk { lo, hi: self.rows.len(), gate: chunks.len() });
+        }
+        chunks
+    }
+
+    #[inline(always)]
+    fn run_with(&self, x: &mut [f64], threads: usize, split: usize, last: impl Fn(f64, usize) -> f64 + Sync) {
+        assert_eq!(x.len(), self.rows.len(), "a triangular sweep of {} rows on a vector of {}", self.rows.len(), x.len());
+        let x = SharedX(x.as_mut_ptr());
+        let plan = if threads > 1 && self.max_level_work >= split { self.plan(threads, split) } else { Vec::new() };
+        if plan.len() <= 1 {
+            // SAFETY: one thread computes every row.
+            unsafe { self.rows_of(&x, 0..self.rows.len(), &last) };
+            return;
+        }
+        // Chunks are claimed in plan order; a chunk's rows are computed once the chunks
+        // before its gate are done (`done` counts finished chunks: until it first reaches a
+        // gate, only chunks before that gate can have finished). A thread finishes every
+        // chunk it claims before it claims another, so the earliest unfinished chunk always
+        // progresses: one thread alone (the other busy elsewhere) computes the whole sweep.
+        let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        let claim = || loop {
+            let c = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&Chunk { lo, hi, gate }) = plan.get(c) else { return };
+            let mut spins = 0u32;
+            while done.load(Ordering::Acquire) < gate {
+                spins += 1;
+                if spins < 1 << 14 {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+            // SAFETY: the chunk's rows are written by this thread only; the rows they read
+            // are in earlier levels, finished by the chunks before the gate (acquired above).
+            unsafe { self.rows_of(&x, lo..hi, &last) };
+            done.fetch_add(1, Ordering::Release);
+        };
+        on_threads(threads, &claim);
+    }
+
+    /// Rows `ks` of the sweep's order, in order.
+    ///
+    /// # Safety
+    /// `x` points to `rows.len()` values; no other thread writes the rows `ks` names or
+    /// touches them while this runs, and the rows they read are final.
+    #[inline(always)]
+    unsafe fn rows_of(&self, x: &SharedX, ks: std::ops::Range<usize>, last: &impl Fn(f64, usize) -> f64) {
+        // SAFETY: every row is below n = x.len() (`rows` is a permutation of 0..n, made in
+        // `Sweep::new`; asserted by the caller), so is every column (checked by the callers
+        // before the sweeps are made), and `ptr` lies within `entries` (made with it); the
+        // fields are private and never changed. This is the solves' innermost loop.
+        unsafe {
+            let x = x.0;
+            for k in ks {
+                let i = *self.rows.get_unchecked(k) as usize;
+                let (lo, hi) = (*self.ptr.get_unchecked(k) as usize, *self.ptr.get_unchecked(k + 1) as usize);
+                let mut s = *x.add(i);
+                for &(c, v) in self.entries.get_unchecked(lo..hi) {
+                    s -= v.into() * *x.add(c as usize);
+                }
+                *x.add(i) = last(s, k);
+            }
+        }
+    }
+}
+
+/// The first `k` in `a..b` with `reached(k)` (`b` if none), `reached` false then true.
+fn first_at_least(mut a: usize, mut b: usize, reached: impl Fn(usize) -> bool) -> usize {
+    while a < b {
+        let m = a + (b - a) / 2;
+        if reached(m) {
+            b = m;
+        } else {
+            a = m + 1;
+        }
+    }
+    a
+}
+
+/// `f` on `threads` threads of the current rayon pool at once where they are free (on
+/// fewer, or the caller's alone, where they are not).
+fn on_threads(threads: usize, f: &(impl Fn() + Sync)) {
+    if threads <= 1 {
+        f();
+    } else {
+        let half = threads / 2;
+        rayon::join(|| on_threads(threads - half, f), || on_threads(half, f));
     }
 }
 
@@ -447,6 +594,86 @@ mod tests {
         let mut got = b.clone();
         m.apply(&mut got);
         assert!(got.iter().zip(&want).all(|(g, w)| g.to_bits() == w.to_bits()));
+    }
+
+    /// A plan's chunks cover the sweep's rows once, in order, and every row a chunk's row
+    /// reads is computed before it: earlier in the same chunk, or in a chunk before the
+    /// chunk's gate (what the other threads are waited for). Returns how many levels the
+    /// plan splits.
+    fn check_plan<V: Copy + Into<f64> + Sync>(sweep: &Sweep<V>, threads: usize, split: usize) -> usize {
+        let plan = sweep.plan(threads, split);
+        let n = sweep.rows.len();
+        let mut pos = vec![0; n];
+        for (k, &i) in sweep.rows.iter().enumerate() {
+            pos[i as usize] = k;
+        }
+        let mut chunk_of = vec![usize::MAX; n];
+        let mut next = 0;
+        for (c, ch) in plan.iter().enumerate() {
+            assert!(ch.lo == next && ch.hi > ch.lo && ch.gate <= c, "chunk {c}: {ch:?} after row {next}");
+            chunk_of[ch.lo..ch.hi].iter_mut().for_each(|o| *o = c);
+            next = ch.hi;
+        }
+        assert_eq!(next, n, "the plan covers every row");
+        for (c, ch) in plan.iter().enumerate() {
+            for k in ch.lo..ch.hi {
+                for &(col, _) in &sweep.entries[sweep.ptr[k] as usize..sweep.ptr[k + 1] as usize] {
+                    let (kc, cc) = (pos[col as usize], chunk_of[pos[col as usize]]);
+                    assert!(cc < ch.gate || (cc == c && kc < k), "row {k} of chunk {c} reads row {kc} of chunk {cc}");
+                }
+            }
+        }
+        plan.windows(2).filter(|w| w[0].gate == w[1].gate).map(|w| w[1].gate).collect::<std::collections::BTreeSet<_>>().len()
+    }
+
+    /// Sweeps with their levels cut between threads give the serial sweeps' bits, for 2 and
+    /// 3 threads: with every level split (a cut to one entry) on the small box, and at the
+    /// default size on a 48³ Poisson matrix, whose middle levels are that large; so do
+    /// `apply`'s in pools of 1, 2 and 3 threads.
+    #[test]
+    fn split_sweeps_are_the_serial_ones_for_any_thread_count() {
+        fn same(x: &[f64], y: &[f64]) -> bool {
+            x.iter().zip(y).all(|(u, v)| u.to_bits() == v.to_bits())
+        }
+        fn check<V: Copy + Into<f64> + Sync>(name: &str, sweep: &Sweep<V>, b: &[f64], pool: &rayon::ThreadPool, split: usize) {
+            let threads = pool.current_num_threads();
+            let levels = check_plan(sweep, threads, split);
+            assert!(levels > 0, "{name}, {} rows, split at {split}: no level is split", b.len());
+            let mut want = b.to_vec();
+            sweep.run_split(&mut want, 1, usize::MAX);
+            let mut got = b.to_vec();
+            pool.install(|| sweep.run_split(&mut got, threads, split));
+            assert!(same(&got, &want), "{name}, {} rows, {threads} threads, split at {split}", b.len());
+        }
+        for (a, splits) in [(cut_laplacian(), vec![1, 16, 40]), (poisson(48), vec![SPLIT_ENTRIES])] {
+            let n = a.nrows;
+            let b: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
+            let ilu = Ilu0::modified(&a).unwrap();
+            let ic = Ic0::new(&a).unwrap();
+            let pools: Vec<rayon::ThreadPool> = (1..=3).map(|t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
+            for pool in &pools[1..] {
+                for &split in &splits {
+                    check("ILU lower", &ilu.lower, &b, pool, split);
+                    check("ILU upper", &ilu.upper, &b, pool, split);
+                    check("IC lower", &ic.lower, &b, pool, split);
+                    check("IC upper", &ic.upper, &b, pool, split);
+                }
+            }
+            let applied: Vec<(Vec<f64>, Vec<f64>)> = pools
+                .iter()
+                .map(|pool| {
+                    let (mut x, mut y) = (b.clone(), b.clone());
+                    pool.install(|| {
+                        ilu.apply(&mut x);
+                        ic.apply(&mut y);
+                    });
+                    (x, y)
+                })
+                .collect();
+            for (t, (x, y)) in applied.iter().enumerate().skip(1) {
+                assert!(same(x, &applied[0].0) && same(y, &applied[0].1), "apply, {n} rows, {} threads", t + 1);
+            }
+        }
     }
 
     /// MILU(0)'s defining property: with all the dropped fill moved to the pivot (τ = 1),
