@@ -155,7 +155,8 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
     }
 
     /// The chunks the rows are computed in, in the sweep's order. A level of at least
-    /// `split` entries is cut into up to `threads` parts of about equal entries, each gated
+    /// `split` entries is cut into up to `threads` parts of about equal entries (of at
+    /// least `split / 2` each), each gated
     /// on everything before the level; a run of consecutive smaller levels is one chunk,
     /// gated on everything before it. One chunk means the sweep runs on one thread.
     fn plan(&self, threads: usize, split: usize) -> Vec<Chunk> {
@@ -173,7 +174,9 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
                 chunks.push(Chunk { lo, hi: a, gate: chunks.len() });
             }
             let gate = chunks.len();
-            let parts = threads.min(b - a);
+            // One part per thread, but none below half the split size (many threads on a
+            // level just over it would each get a few rows and mostly wait).
+            let parts = threads.min(w / (split / 2).max(1)).min(b - a);
             let mut lo = a;
             for p in 1..=parts {
                 // The first row at which the level's work reaches p / parts of it.
@@ -673,6 +676,26 @@ mod tests {
             for (t, (x, y)) in applied.iter().enumerate().skip(1) {
                 assert!(same(x, &applied[0].0) && same(y, &applied[0].1), "apply, {n} rows, {} threads", t + 1);
             }
+        }
+    }
+
+    /// With many threads a split level gets no more parts than it has halves of the split
+    /// size (a 48³ Poisson matrix's 53 middle levels hold 4,096–6,840 entries: 2–3 parts for 64
+    /// threads, not 64).
+    #[test]
+    fn a_level_is_cut_into_no_more_parts_than_it_has_half_splits() {
+        let m = Ilu0::modified(&poisson(48)).unwrap();
+        let plan = m.lower.plan(64, SPLIT_ENTRIES);
+        let mut parts = std::collections::BTreeMap::<usize, (usize, usize)>::new();
+        for c in &plan {
+            let e = parts.entry(c.gate).or_default();
+            e.0 += 1;
+            e.1 += m.lower.level_work(c.lo, c.hi);
+        }
+        let split: Vec<_> = parts.values().filter(|(n, _)| *n > 1).collect();
+        assert!(!split.is_empty());
+        for (n, work) in split {
+            assert!(*n <= work / (SPLIT_ENTRIES / 2), "{n} parts of a level of {work}");
         }
     }
 
