@@ -50,10 +50,10 @@ struct Sweep<V> {
     max_level_work: usize,
 }
 
-/// A level is split between threads when its rows hold at least this many entries (a
-/// row counts one more, for its value and its own entry): below it, the hand-over between
-/// two threads costs about what the half level would save (docs/performance-log.md,
-/// "Solvers", 2026-12-25, session 40).
+/// A level is split between threads when its rows hold at least this many entries (each
+/// row counting one more, for its own value): split from 1,024–2,048 on, small boxes
+/// measured no gain or a loss, the 64³ ones the same gain as from 4,096, which keeps every
+/// scene's system serial (docs/performance-log.md, "2026-12-25, session 40").
 const SPLIT_ENTRIES: usize = 4096;
 
 /// A run of rows `lo..hi` (positions in the sweep's order) that one thread computes in
