@@ -155,10 +155,10 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
     }
 
     /// The chunks the rows are computed in, in the sweep's order. A level of at least
-    /// `split` entries is cut into up to `threads` parts of about equal entries (of at
-    /// least `split / 2` each), each gated
-    /// on everything before the level; a run of consecutive smaller levels is one chunk,
-    /// gated on everything before it. One chunk means the sweep runs on one thread.
+    /// `split` entries is cut into up to `threads` parts of about equal entries (of at least
+    /// `split / 2` each), each gated on everything before the level; a run of consecutive
+    /// smaller levels is one chunk, gated on everything before it. One chunk means the sweep
+    /// runs on one thread.
     fn plan(&self, threads: usize, split: usize) -> Vec<Chunk> {
         let work = |a: usize, b: usize| self.level_work(a, b);
         let mut chunks = Vec::new();
