@@ -1,6 +1,7 @@
 //! Incomplete factorizations on the matrix's own sparsity pattern.
 use crate::csr::CsrMatrix;
 use crate::error::SolveError;
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// ILU(0): `A ≈ L U` with `L` unit lower and `U` upper triangular on the pattern of `A`
@@ -160,12 +161,11 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
     /// smaller levels is one chunk, gated on everything before it. One chunk means the sweep
     /// runs on one thread.
     fn plan(&self, threads: usize, split: usize) -> Vec<Chunk> {
-        let work = |a: usize, b: usize| self.level_work(a, b);
         let mut chunks = Vec::new();
         let mut run: Option<usize> = None;
         for l in self.level_start.windows(2) {
             let (a, b) = (l[0] as usize, l[1] as usize);
-            let w = work(a, b);
+            let w = self.level_work(a, b);
             if threads < 2 || w < split {
                 run.get_or_insert(a);
                 continue;
@@ -180,7 +180,7 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
             let mut lo = a;
             for p in 1..=parts {
                 // The first row at which the level's work reaches p / parts of it.
-                let hi = if p == parts { b } else { first_at_least(a, b, |k| work(a, k) * parts >= w * p) };
+                let hi = if p == parts { b } else { first_at_least(a, b, |k| self.level_work(a, k) * parts >= w * p) };
                 if hi > lo {
                     chunks.push(Chunk { lo, hi, gate });
                     lo = hi;
@@ -208,10 +208,11 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
         // gate, only chunks before that gate can have finished). A thread finishes every
         // chunk it claims before it claims another, so the earliest unfinished chunk always
         // progresses: one thread alone (the other busy elsewhere) computes the whole sweep.
+        // One claiming loop per thread, as P2G runs its tasks (`tflip-sim` transfer.rs).
         let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
-        let claim = || loop {
+        (0..threads).into_par_iter().with_max_len(1).for_each(|_| loop {
             let c = next.fetch_add(1, Ordering::Relaxed);
-            let Some(&Chunk { lo, hi, gate }) = plan.get(c) else { return };
+            let Some(&Chunk { lo, hi, gate }) = plan.get(c) else { break };
             let mut spins = 0u32;
             while done.load(Ordering::Acquire) < gate {
                 spins += 1;
@@ -225,8 +226,7 @@ impl<V: Copy + Into<f64> + Sync> Sweep<V> {
             // are in earlier levels, finished by the chunks before the gate (acquired above).
             unsafe { self.rows_of(&x, lo..hi, &last) };
             done.fetch_add(1, Ordering::Release);
-        };
-        on_threads(threads, &claim);
+        });
     }
 
     /// Rows `ks` of the sweep's order, in order.
@@ -266,17 +266,6 @@ fn first_at_least(mut a: usize, mut b: usize, reached: impl Fn(usize) -> bool) -
         }
     }
     a
-}
-
-/// `f` on `threads` threads of the current rayon pool at once where they are free (on
-/// fewer, or the caller's alone, where they are not).
-fn on_threads(threads: usize, f: &(impl Fn() + Sync)) {
-    if threads <= 1 {
-        f();
-    } else {
-        let half = threads / 2;
-        rayon::join(|| on_threads(threads - half, f), || on_threads(half, f));
-    }
 }
 
 /// MILU(0)'s share of the dropped fill-in moved to the pivot (Gustafsson 1978 moves all of
